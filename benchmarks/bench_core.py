@@ -1,7 +1,9 @@
 """Benchmark of the core library (a script, not a test): prints the figures for the README.
 
 1. Median wall time of one controller sample for n = t = 3 at the default settings.
-2. Wall time of the 10 s hydraulic unit-step scenario in pure Python (100 001 samples).
+2. The same with the least-squares law (one Cholesky solve of P + rho I per sample), for
+   t = 3 (40 weights) and t = 1 (8 weights), and for the comparison's MTN setup.
+3. Wall time of the 10 s hydraulic unit-step scenario in pure Python (100 001 samples).
 
 Run: ``python benchmarks/bench_core.py``
 """
@@ -11,13 +13,22 @@ from __future__ import annotations
 import statistics
 import time
 
-from mtn_fmu import MTNController, StepReference, simulate_closed_loop
+from mtn_fmu import (
+    ControllerStructure,
+    MTNController,
+    MTNParameters,
+    StepReference,
+    simulate_closed_loop,
+)
+from mtn_fmu.paper import PAPER_TUNING
 from plant_models import HydraulicServo
 
 
-def controller_sample_time(rounds: int = 30, samples: int = 2000) -> float:
+def controller_sample_time(
+    rounds: int = 30, samples: int = 2000, ctrl: MTNController | None = None
+) -> float:
     """Median over ``rounds`` of the mean time of one ``step`` (seconds)."""
-    ctrl, plant = MTNController(), HydraulicServo()
+    ctrl, plant = ctrl or MTNController(), HydraulicServo()
     for _ in range(2000):  # past the initial transient, as in a long run
         u = ctrl.step(plant.output, 1.0)
         plant.step(u, ctrl.h)
@@ -55,6 +66,17 @@ def main() -> None:
         f"controller sample, n = t = 3, defaults: median {per_sample * 1e6:.1f} us"
         " (target <= 25 us)"
     )
+    least_squares = MTNParameters().replace({"estimator.law": "least_squares"})
+    for t in (3, 1):
+        ctrl = MTNController(ControllerStructure(t=t), least_squares)
+        per_sample = controller_sample_time(ctrl=ctrl)
+        print(
+            f"controller sample, n = 3, t = {t}, least-squares law: median "
+            f"{per_sample * 1e6:.1f} us ({2 * ctrl.structure.terms} weights)"
+        )
+    mtn = PAPER_TUNING["mtn"]
+    per_sample = controller_sample_time(ctrl=MTNController(mtn.structure, mtn.parameters()))
+    print(f"controller sample, the comparison's MTN setup: median {per_sample * 1e6:.1f} us")
     wall = step_scenario_time()
     print(f"10 s hydraulic step scenario, pure Python (100001 samples): {wall:.2f} s")
 

@@ -9,8 +9,10 @@ approximator, one hydraulic plant FMU, two scenarios from :mod:`mtn_fmu.paper`),
 * ``inv_b_hat.png``: the identified ``1/B_n`` of each method against the true ``1/f23``;
 * ``runs/<scenario>_<approximator>.csv``: every run, decimated to every 100th point.
 
-Tuning effort, the same for all three: the parameters tuned on the MTN (the package
-defaults) are shared; the approximator-specific ones stay at their defaults. Run with
+Tuning effort, the same for all three: each method runs with its best point of the same
+24-point search (:data:`mtn_fmu.paper.TUNING_GRID`, ``examples/tune_paper.py``), over the
+shared :data:`mtn_fmu.paper.COMPARISON_SETTINGS`; the chosen setups are
+:data:`mtn_fmu.paper.PAPER_TUNING`. Run with
 ``python examples/reproduce_paper.py [--output-dir out/paper]``.
 """
 
@@ -25,8 +27,7 @@ from pathlib import Path
 from controller_fmu.build import build_controller_fmu, build_plant_fmu
 from mtn_fmu.cosim import CosimulationResult, cosimulate
 from mtn_fmu.metrics import TrackingMetrics
-from mtn_fmu.paper import APPROXIMATORS, PAPER_TABLES, SCENARIOS, Scenario
-from mtn_fmu.parameters import ControllerStructure
+from mtn_fmu.paper import APPROXIMATORS, PAPER_TABLES, PAPER_TUNING, SCENARIOS, Scenario, Tuning
 from plant_models import HydraulicParameters
 
 #: Every how many communication points the run CSVs keep a row.
@@ -44,24 +45,30 @@ class PaperReproduction:
 
 
 def build_fmus(fmu_dir: Path, approximators: Sequence[str]) -> tuple[dict[str, Path], Path]:
-    """One controller FMU per approximator (each in its own folder) and the plant FMU."""
+    """One controller FMU per approximator, with the structure of its
+    :data:`PAPER_TUNING` (each in its own folder), and the plant FMU."""
     controllers = {
-        a: build_controller_fmu(fmu_dir / a, ControllerStructure(approximator=a))
-        for a in approximators
+        a: build_controller_fmu(fmu_dir / a, PAPER_TUNING[a].structure) for a in approximators
     }
     return controllers, build_plant_fmu(fmu_dir / "plant")
 
 
 def run_scenario(
-    controller: Path, plant: Path, scenario: Scenario, stop_time: float | None = None
+    controller: Path,
+    plant: Path,
+    scenario: Scenario,
+    stop_time: float | None = None,
+    tuning: Tuning | None = None,
 ) -> CosimulationResult:
-    """One co-simulation of ``scenario`` (optionally shortened to ``stop_time``)."""
+    """One co-simulation of ``scenario`` (optionally shortened to ``stop_time``), with the
+    parameter values of ``tuning`` given to the controller FMU as start values."""
     return cosimulate(
         controller,
         plant,
         scenario.reference,
         stop_time or scenario.stop_time,
         scenario.step_size,
+        controller_parameters=tuning.values if tuning is not None else None,
         record_controller=RECORDED,
     )
 
@@ -137,7 +144,8 @@ def _plot_inv_b(path: Path, runs: Mapping[str, CosimulationResult]) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4))
     for approximator, result in runs.items():
         ax.plot(result.time, result["inv_b_hat"], lw=1, label=APPROXIMATORS[approximator])
-    ax.axhline(true, color="k", ls="--", lw=1, label="true 1/B_n = 1/f23")
+    # dotted and on top, so that a method that lies on it stays visible
+    ax.axhline(true, color="k", ls=":", lw=1.5, zorder=5, label="true 1/B_n = 1/f23")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("inv_b_hat")
     ax.set_title("Identified 1/B_n, tracking scenario")
@@ -178,7 +186,10 @@ def run(
     runs: dict[tuple[str, str], CosimulationResult] = {}
     for scenario in SCENARIOS.values():
         stop = (stop_times or {}).get(scenario.name, scenario.stop_time)
-        per_method = {a: run_scenario(controllers[a], plant, scenario, stop) for a in approximators}
+        per_method = {
+            a: run_scenario(controllers[a], plant, scenario, stop, PAPER_TUNING[a])
+            for a in approximators
+        }
         for a, result in per_method.items():
             runs[scenario.name, a] = result
             files[f"run_{scenario.name}_{a}"] = write_run_csv(

@@ -56,6 +56,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg.blas import daxpy, dger
+from scipy.linalg.lapack import dposv
 from scipy.signal import cont2discrete
 
 from mtn_fmu.approximators import RBFBasis, bpnn_features, bpnn_initial_weights
@@ -248,6 +249,9 @@ class MTNController:
         self._gamma = est.gamma
         self._adapt = h * est.gain
         self._adapt_s = h * est.gain * est.beta_s
+        self._least_squares = est.law == "least_squares"
+        self._w1_min = est.inv_b_min * sig[n] / p.scaling.u_scale
+        self._ridge_eye = est.ridge * np.eye(2 * self.structure.terms)
         self._w_norm_max = est.w_norm_max
         self._k = p.control.k
         self._u_min, self._u_max = p.control.u_min, p.control.u_max
@@ -466,6 +470,7 @@ class MTNController:
             if self._bpnn:
                 self._back_propagate(eta, c1, nu_s)
         w_norm = self._adapt_on_s()
+        w_norm = self._project(eta, w_norm)
 
         # 7. prefilter advances with y_ref
         if not self._external_ref:
@@ -619,10 +624,35 @@ class MTNController:
         self._hidden_v += np.outer(step * sensitivity, self._zs)
         self._hidden_b += step * sensitivity
 
+    def _project(self, eta: NDArray, w_norm: float) -> float:
+        """Projection onto ``w1^T eta >= 1/B_max``: the identified ``1/B_n`` at the current
+        ``z_hat`` keeps the sign that assumption ``0 < B_n <= B_max`` gives it (the smallest
+        change of ``w1``, along ``eta``; Ioannou & Sun 1996, Sec. 4.10)."""
+        w1_eta = float(self._w1.dot(eta))
+        if w1_eta >= self._w1_min:
+            return w_norm
+        daxpy(eta, self._w1, a=(self._w1_min - w1_eta) / float(eta.dot(eta)))
+        return math.sqrt(float(self._w.dot(self._w)))
+
     def _adapt_on_s(self) -> float:
-        """The ``-beta_s S`` part of (43) (one Euler step); returns ``|W_hat|``."""
+        """The ``S`` part of (43) (one Euler step); returns ``|W_hat|``.
+
+        ``gradient`` is the paper's ``-beta_s S``. ``least_squares`` is the normalised
+        ``-beta_s (P + rho I)^{-1} S``: since ``S = P W - Q`` it moves ``W`` towards the
+        least-squares solution ``P^+ Q`` at the same rate in every excited direction, where
+        the gradient converges at ``beta_s lambda_i(P)``, i.e. hardly at all along the weakly
+        excited directions that carry ``1/B_n`` (Ioannou & Sun, *Robust Adaptive Control*,
+        1996, Sec. 4.3.6, least squares with forgetting).
+        """
         w = self._w
-        daxpy(self._s_err, w, a=-self._adapt_s)
+        if self._least_squares:
+            # Cholesky solve (LAPACK dposv); info != 0 only if rounding cost P + rho I its
+            # definiteness, and then this sample takes no step
+            _, step, info = dposv(self._p + self._ridge_eye, self._s_err, overwrite_a=1)
+            if info == 0:
+                daxpy(step, w, a=-self._adapt_s)
+        else:
+            daxpy(self._s_err, w, a=-self._adapt_s)
         return math.sqrt(float(w.dot(w)))
 
     def _commit(

@@ -12,11 +12,31 @@ differ only in the approximator of ``1/B_n`` and ``A_n/B_n``: ``mtn``, ``rbf``, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import itertools
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
 
+from mtn_fmu.metrics import TrackingMetrics
+from mtn_fmu.parameters import ControllerStructure, MTNParameters
 from mtn_fmu.reference import Reference, SineReference, StepReference
 
-__all__ = ["APPROXIMATORS", "PAPER_TABLES", "SCENARIOS", "Scenario"]
+__all__ = [
+    "APPROXIMATORS",
+    "COMPARISON_SETTINGS",
+    "IDENTIFICATION_TOLERANCE",
+    "PAPER_TABLES",
+    "PAPER_TUNING",
+    "SCENARIOS",
+    "TUNING_GRID",
+    "Scenario",
+    "Tuning",
+    "TuningGrid",
+    "comparison_score",
+    "eligible",
+]
+
+ParameterValue = float | int | str
 
 
 @dataclass(frozen=True)
@@ -59,4 +79,124 @@ PAPER_TABLES: dict[str, dict[str, tuple[float, float, float]]] = {
         "bpnn": (0.03958, 0.10296, 0.7236),
         "rbf": (0.02232, 0.06112, 0.69082),
     },
+}
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """One method's setup for the comparison: the build-time structure and the parameter
+    values that differ from the package defaults, by their dotted (= FMU) names."""
+
+    structure: ControllerStructure
+    changes: tuple[tuple[str, ParameterValue], ...] = ()
+
+    def __post_init__(self) -> None:
+        self.parameters()  # validate on construction
+
+    @property
+    def values(self) -> dict[str, ParameterValue]:
+        """``{name: value}``: the start values to give the controller FMU."""
+        return dict(self.changes)
+
+    def parameters(self) -> MTNParameters:
+        """The full parameter record (defaults with :attr:`changes` applied)."""
+        params = MTNParameters().replace(self.values)
+        params.check_structure(self.structure)
+        return params
+
+    def label(self) -> str:
+        parts = [f"{k}={v}" for k, v in self.changes if k not in dict(COMPARISON_SETTINGS)]
+        return ", ".join(parts)
+
+
+#: Set for all three methods alike before the search (README, "The paper's comparison"):
+#: a third filter stage, which cuts the steady-state equation error of the regression (19)
+#: from sample-rate chatter, and the prefilter pole, the largest multiple of 10 rad/s below
+#: 450 rad/s (where the loop diverges at t < 30 ms for every approximator and either law).
+COMPARISON_SETTINGS: tuple[tuple[str, ParameterValue], ...] = (
+    ("reference.bandwidth", 420.0),
+    ("filter.order", 3),
+)
+
+
+@dataclass(frozen=True)
+class TuningGrid:
+    """The same search for every method: the common axes times one size axis of its own."""
+
+    common: tuple[tuple[str, tuple[ParameterValue, ...]], ...]
+    size: Mapping[str, tuple[str, tuple[int, ...]]] = field(default_factory=dict)
+
+    def points(
+        self, approximator: str
+    ) -> Iterator[tuple[ControllerStructure, tuple[tuple[str, ParameterValue], ...]]]:
+        """``(structure, changes)`` of every grid point of ``approximator``, in grid order;
+        an invalid combination raises when a :class:`Tuning` is made of it."""
+        size_field, sizes = self.size[approximator]
+        names = [name for name, _ in self.common]
+        for size in sizes:
+            structure = ControllerStructure(approximator=approximator, **{size_field: size})
+            for combo in itertools.product(*(values for _, values in self.common)):
+                yield structure, (*COMPARISON_SETTINGS, *zip(names, combo, strict=True))
+
+    def count(self, approximator: str) -> int:
+        total = len(self.size[approximator][1])
+        for _, values in self.common:
+            total *= len(values)
+        return total
+
+
+#: 24 points per method: identification law, adaptation rate Gamma, forgetting rate, and
+#: the approximator's size (MTN degree t, RBF centres per input, BPNN hidden neurons).
+TUNING_GRID = TuningGrid(
+    common=(
+        ("estimator.law", ("gradient", "least_squares")),
+        ("estimator.gain", (0.01, 0.1, 1.0)),
+        ("estimator.ell", (1.0, 0.01)),
+    ),
+    size={"mtn": ("t", (1, 3)), "rbf": ("centres", (2, 3)), "bpnn": ("hidden", (10, 20))},
+)
+
+
+def comparison_score(metrics: Mapping[str, TrackingMetrics]) -> float:
+    r"""What the search minimises: the geometric mean, over both scenarios and the three
+    metrics, of each metric divided by the paper's MTN figure for it (lower is better),
+
+    .. math:: J = \Big(\prod_{s, m} m_s / m_s^{\text{paper}}\Big)^{1/6},
+
+    so that the same relative change of any one metric moves ``J`` by the same amount."""
+    logs = [
+        math.log(value / bar)
+        for name, m in metrics.items()
+        for value, bar in zip((m.rmse, m.mae, m.mape), PAPER_TABLES[name]["mtn"], strict=True)
+    ]
+    return math.exp(sum(logs) / len(logs))
+
+
+#: How close to the true ``1/B_n`` the identified one must end, as a fraction (the issue's
+#: target): a tuning that meets it is preferred to one that tracks marginally better.
+IDENTIFICATION_TOLERANCE = 0.05
+
+
+def eligible(inv_b_ratio: float) -> bool:
+    """Whether a run's final identified-over-true ``1/B_n`` meets
+    :data:`IDENTIFICATION_TOLERANCE`: the first criterion of the selection, for every
+    method alike; the :func:`comparison_score` decides among the points that meet it."""
+    return math.isfinite(inv_b_ratio) and abs(inv_b_ratio - 1.0) <= IDENTIFICATION_TOLERANCE
+
+
+def _chosen(structure: ControllerStructure, law: str, gain: float, ell: float) -> Tuning:
+    changes = (("estimator.law", law), ("estimator.gain", gain), ("estimator.ell", ell))
+    return Tuning(structure, (*COMPARISON_SETTINGS, *changes))
+
+
+#: The chosen point of :data:`TUNING_GRID` for each method (``examples/tune_paper.py``; the
+#: whole search is ``examples/reference/tuning.csv``, and a test checks that these are its
+#: choices). Only the MTN has points that identify ``1/B_n`` within 5 %; the RBF and BPNN
+#: rows are their best-scoring points.
+PAPER_TUNING: dict[str, Tuning] = {
+    "mtn": _chosen(ControllerStructure(approximator="mtn", t=1), "least_squares", 0.1, 0.01),
+    "bpnn": _chosen(
+        ControllerStructure(approximator="bpnn", hidden=10), "least_squares", 1.0, 0.01
+    ),
+    "rbf": _chosen(ControllerStructure(approximator="rbf", centres=3), "least_squares", 1.0, 1.0),
 }

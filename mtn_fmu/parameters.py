@@ -11,8 +11,9 @@ default sample time of 0.1 ms.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -33,6 +34,7 @@ __all__ = [
 ]
 
 APPROXIMATORS = ("mtn", "rbf", "bpnn")
+ESTIMATOR_LAWS = ("gradient", "least_squares")
 
 
 def _param(default: Any, description: str, unit: str = "", **kw: Any) -> Any:
@@ -275,10 +277,20 @@ class EstimatorParameters:
         2.0e-7, "Initial estimate of 1/B_n (constant term of w1)", "u/(y/s^n)"
     )
     w_norm_max: float = _param(1e8, "Bound on |W_hat|: beyond it the controller reports divergence")
+    law: str = _param(
+        "gradient",
+        "S-part of (43): gradient (the paper's -beta_s S) or least_squares "
+        "(-beta_s (P + ridge I)^-1 S)",
+    )
+    ridge: float = _param(1e-9, "Regularisation of P in the least_squares law")
+    inv_b_min: float = _param(
+        0.0, "Lower bound 1/B_max onto which the identified 1/B_n is projected", "u/(y/s^n)"
+    )
 
     def __post_init__(self) -> None:
-        for name in ("beta_f", "gamma", "ell", "gain", "w_norm_max"):
+        for name in ("beta_f", "gamma", "ell", "gain", "w_norm_max", "ridge"):
             _finite_positive(f"estimator.{name}", getattr(self, name))
+        _choice("estimator.law", self.law, ESTIMATOR_LAWS)
         _require(
             math.isfinite(self.beta_s) and self.beta_s >= 0,
             "estimator.beta_s",
@@ -286,6 +298,14 @@ class EstimatorParameters:
             self.beta_s,
         )
         _finite("estimator.inv_b_init", self.inv_b_init)
+        _require(
+            isinstance(self.inv_b_min, (int, float, np.floating))
+            and math.isfinite(self.inv_b_min)
+            and self.inv_b_min >= 0,
+            "estimator.inv_b_min",
+            "must be a finite number >= 0",
+            self.inv_b_min,
+        )
 
 
 @dataclass(frozen=True)
@@ -391,15 +411,39 @@ class MTNParameters:
         for name, cls in groups.items():
             _require(isinstance(getattr(self, name), cls), name, f"must be a {cls.__name__}", None)
         est = self.estimator
-        # Explicit Euler of the S-term of (43) is stable when h*Gamma*beta_s*lambda_max(P) < 2,
-        # and lambda_max(P) <= beta_f / ell by (20)-(21).
-        bound = self.sample_time * est.gain * est.beta_s * est.beta_f / est.ell
+        # Explicit Euler of the S-term of (43) is stable when h*Gamma*beta_s*lambda_max(M) < 2,
+        # with M = P for the gradient law, lambda_max(P) <= beta_f / ell by (20)-(21), and
+        # M = (P + ridge I)^-1 P, lambda_max(M) < 1, for the least-squares law.
+        if est.law == "gradient":
+            bound = self.sample_time * est.gain * est.beta_s * est.beta_f / est.ell
+            what = "h*gain*beta_s*beta_f/ell"
+        else:
+            bound = self.sample_time * est.gain * est.beta_s
+            what = "h*gain*beta_s"
         _require(
             bound < 2.0,
             "estimator.gain",
-            f"too large for sample_time: h*gain*beta_s*beta_f/ell = {bound:.3g} must be < 2",
+            f"too large for sample_time: {what} = {bound:.3g} must be < 2",
             est.gain,
         )
+
+    def replace(self, changes: Mapping[str, Any]) -> MTNParameters:
+        """A validated copy with ``{dotted_name: value}`` changes, e.g. ``{"estimator.gain":
+        0.1}``: the names of :func:`iter_parameters`, which are the FMU's parameter names."""
+        known = {name for name, _, _ in iter_parameters(self)}
+        top: dict[str, Any] = {}
+        groups: dict[str, dict[str, Any]] = {}
+        for name, value in changes.items():
+            if name not in known:
+                raise ValueError(f"unknown parameter {name!r}")
+            group, _, leaf = name.rpartition(".")
+            if group:
+                groups.setdefault(group, {})[leaf] = value
+            else:
+                top[name] = value
+        for group, leaves in groups.items():
+            top[group] = dataclasses.replace(getattr(self, group), **leaves)
+        return dataclasses.replace(self, **top)
 
     def check_structure(self, structure: ControllerStructure) -> None:
         """Raise ``ValueError`` if vector parameters do not fit the order ``n``."""

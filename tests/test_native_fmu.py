@@ -315,7 +315,9 @@ def _python_outputs(
     return out, ctrl
 
 
-def _assert_back_to_back(native_out: NDArray, python_out: NDArray) -> dict[str, float]:
+def _assert_back_to_back(
+    native_out: NDArray, python_out: NDArray, tolerance: float = TOLERANCE
+) -> dict[str, float]:
     assert native_out.shape == python_out.shape
     diffs = {}
     for j, name in enumerate(EXACT + CLOSE):
@@ -325,7 +327,7 @@ def _assert_back_to_back(native_out: NDArray, python_out: NDArray) -> dict[str, 
         if name in EXACT:
             assert np.array_equal(a, b), (name, diffs[name])
         else:
-            assert diffs[name] <= TOLERANCE, (name, diffs[name])
+            assert diffs[name] <= tolerance, (name, diffs[name])
     return diffs
 
 
@@ -387,7 +389,8 @@ def test_the_fmu_carries_its_sources_and_no_python(native, version):
     assert ("sources/buildDescription.xml" in names) == (version == 3)
     # n and t are compile-time constants of the generated header
     assert "#define MTN_N 3" in header and "#define MTN_T 3" in header
-    assert "VR_CONTROL_LAMBDA_1 = 40," in header
+    vr = controller_spec().value_references()["control.Lambda[1]"]
+    assert f"VR_CONTROL_LAMBDA_1 = {vr}," in header
 
 
 def test_build_description_lists_the_sources(native):
@@ -443,6 +446,10 @@ VARIANTS = [
     {"reference.mode": "external"},
     {"control.u_min": -2e-2, "control.u_max": 2e-2},  # clipped: the saturation rule
     {"control.k": 4.0, "estimator.gain": 0.02, "scaling.u_scale": 2.0, "filter.theta": 0.003},
+    # the least-squares law (Cholesky in C, LAPACK's dposv in Python)
+    {"estimator.law": "least_squares", "estimator.gain": 0.1, "estimator.ell": 0.01},
+    # the projection acts: the initial 1/B_n is below the bound
+    {"estimator.inv_b_min": 3e-7},
 ]
 
 
@@ -480,7 +487,11 @@ def test_controller_variants_back_to_back(make, recorded, overrides):
     if external:
         inputs.update({f"y_ref_der[{i + 1}]": ders[:, i] for i in range(3)})
     native_out = ctrl.run(inputs, EXACT + CLOSE)
-    _assert_back_to_back(native_out, python_out[:, :-1])
+    # the least-squares law solves with P + rho I, whose condition number reaches 1e6 here:
+    # the C Cholesky and LAPACK's dposv round differently, and the weakly determined
+    # directions of W carry that (measured: 7.5e-11 of the peak in u, 5.5e-9 in |W|)
+    tolerance = 1e-7 if overrides.get("estimator.law") == "least_squares" else TOLERANCE
+    _assert_back_to_back(native_out, python_out[:, :-1], tolerance)
     if "control.u_max" in overrides:
         assert python_out[:, -1].any()  # the limits were reached
         clipped = python_out[:, -1] == 1.0
@@ -588,6 +599,10 @@ BAD_PARAMETERS = [
     {"estimator.w_norm_max": math.nan},
     {"estimator.beta_s": -1.0},
     {"estimator.inv_b_init": math.inf},
+    {"estimator.ridge": 0.0},
+    {"estimator.law": "newton"},
+    {"estimator.inv_b_min": -1e-7},
+    {"estimator.law": "least_squares", "estimator.gain": 30.0},
     {"control.k": -2.0},
     {"control.Lambda[1]": math.nan},
     {"control.Lambda[2]": -600.0},

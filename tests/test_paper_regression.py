@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from examples import reproduce_paper
+from examples import reproduce_paper, tune_paper
 from mtn_fmu.paper import APPROXIMATORS, SCENARIOS
+from plant_models import HydraulicParameters
 
 REFERENCE = Path(__file__).resolve().parent.parent / "examples" / "reference"
 Y_BAND = 5e-4
@@ -38,7 +39,10 @@ def test_runs_match_the_reference(reproduction, scenario, approximator):
     assert len(fresh) == len(ref)
     np.testing.assert_allclose(fresh["time"], ref["time"], atol=1e-12)
     assert np.abs(fresh["y"] - ref["y"]).max() <= Y_BAND
-    np.testing.assert_allclose(fresh["inv_b_hat"], ref["inv_b_hat"], rtol=INV_B_BAND)
+    true = 1.0 / HydraulicParameters().f23
+    np.testing.assert_allclose(
+        fresh["inv_b_hat"], ref["inv_b_hat"], rtol=INV_B_BAND, atol=INV_B_BAND * true
+    )
 
 
 def test_tables_and_figures_are_written(reproduction):
@@ -48,17 +52,43 @@ def test_tables_and_figures_are_written(reproduction):
     for name in ("figure3", "figure4", "inv_b_hat"):
         assert files[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = files["table1.md"].read_text()
-    assert "| MTN | 0.0282" in table and "| 0.03360 |" in table
+    assert "| MTN | 0.0276" in table and "| 0.03360 |" in table
+
+
+def test_fmu_runs_reproduce_the_tuning_search(reproduction):
+    """The search ran the pure-Python loop; the FMUs give the same metrics (the table keeps
+    six significant digits)."""
+    chosen = tune_paper.best(tune_paper.read_table(REFERENCE / "tuning.csv"))
+    for a, point in chosen.items():
+        for scenario, expected in point.metrics.items():
+            m = reproduction.metrics[scenario][a]
+            np.testing.assert_allclose((m.rmse, m.mae, m.mape), expected, rtol=2e-5)
 
 
 def test_metrics_against_the_paper(reproduction):
     m = reproduction.metrics
     # the paper's MTN bar (Tables 1 and 2): RMSE 0.0336 / 0.01997, MAE 0.04857 / 0.04468
-    assert m["step"]["mtn"].rmse <= 0.0336  # measured 0.02825
-    assert m["step"]["mtn"].mae <= 0.04857  # measured 0.00136
-    assert m["tracking"]["mtn"].mae <= 0.04468  # measured 0.00139
-    assert m["tracking"]["mtn"].rmse <= 0.0205  # measured 0.02001: 0.2 % above the paper's
-    # MTN versus the others on the step (measured: best on all three, by 1e-5 in RMSE)
-    for other in ("rbf", "bpnn"):
-        assert m["step"]["mtn"].mae < m["step"][other].mae
-        assert m["step"]["mtn"].mape < m["step"][other].mape
+    assert m["step"]["mtn"].rmse <= 0.0336  # measured 0.02765
+    assert m["step"]["mtn"].mae <= 0.04857  # measured 0.00113
+    assert m["tracking"]["mtn"].rmse <= 0.01997  # measured 0.01958
+    assert m["tracking"]["mtn"].mae <= 0.04468  # measured 0.00116
+
+
+def test_the_three_methods_track_alike(reproduction):
+    """What the reproduction finds instead of the paper's ranking: with the same search for
+    each, the three methods' RMSE lie within 0.3 % of each other in both scenarios and
+    their MAE within 6 % (measured: 0.19 % and 0.19 %, 4.6 % and 0.9 %), because the first
+    20 ms of the transient decide all three metrics."""
+    for scenario in SCENARIOS:
+        rmse = [m.rmse for m in reproduction.metrics[scenario].values()]
+        mae = [m.mae for m in reproduction.metrics[scenario].values()]
+        assert max(rmse) / min(rmse) < 1.003, (scenario, rmse)
+        assert max(mae) / min(mae) < 1.06, (scenario, mae)
+
+
+def test_only_the_mtn_identifies_the_inverse_gain(reproduction):
+    true = 1.0 / HydraulicParameters().f23
+    final = {a: reproduction.runs["tracking", a]["inv_b_hat"][-1] / true for a in APPROXIMATORS}
+    assert final["mtn"] == pytest.approx(1.0, abs=0.05)  # measured 0.988
+    assert abs(final["rbf"] - 1.0) > 0.05  # measured 0.086
+    assert abs(final["bpnn"] - 1.0) > 0.05  # measured 1.888

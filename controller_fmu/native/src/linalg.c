@@ -494,3 +494,31 @@ int linalg_zoh(int n, const double *a, const double *b, double h, double *ad, do
     }
     return 0;
 }
+
+int linalg_cholesky_solve(int n, double *a, double *b) {
+    int i, j, k;
+    for (j = 0; j < n; j++) {
+        double d = a[j * n + j];
+        for (k = 0; k < j; k++) d -= a[j * n + k] * a[j * n + k];
+        if (!(d > 0.0)) return j + 1;
+        d = sqrt(d);
+        a[j * n + j] = d;
+        for (i = j + 1; i < n; i++) {
+            double v = a[i * n + j];
+            for (k = 0; k < j; k++) v -= a[i * n + k] * a[j * n + k];
+            a[i * n + j] = v / d;
+        }
+    }
+    /* forward L y = b, then back L^T x = y */
+    for (i = 0; i < n; i++) {
+        double v = b[i];
+        for (k = 0; k < i; k++) v -= a[i * n + k] * b[k];
+        b[i] = v / a[i * n + i];
+    }
+    for (i = n - 1; i >= 0; i--) {
+        double v = b[i];
+        for (k = i + 1; k < n; k++) v -= a[k * n + i] * b[k];
+        b[i] = v / a[i * n + i];
+    }
+    return 0;
+}

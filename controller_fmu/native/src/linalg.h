@@ -25,4 +25,12 @@ int linalg_expm(int n, const double *a, double *e);
  */
 int linalg_zoh(int n, const double *a, const double *b, double h, double *ad, double *bd);
 
+/*
+ * Solve a x = b for the symmetric positive definite n x n matrix a (any n >= 1) by
+ * Cholesky factorisation a = L L^T, as LAPACK's dposv: a is overwritten by L (its lower
+ * triangle), b by x. Returns 0, or k > 0 if the leading minor of order k is not positive
+ * definite (then b is left unchanged).
+ */
+int linalg_cholesky_solve(int n, double *a, double *b);
+
 #endif

@@ -180,6 +180,7 @@ static const char *const MODES[2] = {"filter", "external"};
 static const char *const STARTS[2] = {"measurement", "reference"};
 static const char *const FILTER_STARTS[2] = {"rest", "zero"};
 static const char *const ZDOT_SOURCES[2] = {"filter", "differentiator"};
+static const char *const LAWS[2] = {"gradient", "least_squares"};
 
 /* Validate the parameter values in the order mtn_fmu.parameters raises and derive
    everything a sample needs (MTNController._precompute). 1 if valid, else 0 and msg. */
@@ -194,13 +195,14 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     const double ell = v->real[VR_ESTIMATOR_ELL], beta_s = v->real[VR_ESTIMATOR_BETA_S];
     const double gain = v->real[VR_ESTIMATOR_GAIN], inv_b_init = v->real[VR_ESTIMATOR_INV_B_INIT];
     const double w_norm_max = v->real[VR_ESTIMATOR_W_NORM_MAX];
+    const double ridge = v->real[VR_ESTIMATOR_RIDGE], inv_b_min = v->real[VR_ESTIMATOR_INV_B_MIN];
     const double k = v->real[VR_CONTROL_K];
     const double u_min = v->real[VR_CONTROL_U_MIN], u_max = v->real[VR_CONTROL_U_MAX];
     const double u_scale = v->real[VR_SCALING_U_SCALE];
     double sig[N + 1], lam[N], bound, a, coeffs[CTRL_REF_MAX + 1];
     double a_mat[CTRL_REF_MAX * CTRL_REF_MAX], b_vec[CTRL_REF_MAX], ad[CTRL_REF_MAX * CTRL_REF_MAX];
     double bd[CTRL_REF_MAX];
-    int input, mode, start, fstart, zdot, i, j, status;
+    int input, mode, start, fstart, zdot, law, i, j, status;
     char name[64], text[40];
 
     memset(d, 0, sizeof(*d));
@@ -238,9 +240,14 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     if (!finite_positive(msg, size, "estimator.ell", ell)) return 0;
     if (!finite_positive(msg, size, "estimator.gain", gain)) return 0;
     if (!finite_positive(msg, size, "estimator.w_norm_max", w_norm_max)) return 0;
+    if (!finite_positive(msg, size, "estimator.ridge", ridge)) return 0;
+    if (!choice(msg, size, v, VR_ESTIMATOR_LAW, "estimator.law", LAWS, 2, &law)) return 0;
     if (!(isfinite(beta_s) && beta_s >= 0))
         return fail_real(msg, size, "estimator.beta_s", "must be a finite number >= 0", beta_s);
     if (!finite(msg, size, "estimator.inv_b_init", inv_b_init)) return 0;
+    if (!(isfinite(inv_b_min) && inv_b_min >= 0))
+        return fail_real(msg, size, "estimator.inv_b_min", "must be a finite number >= 0",
+                         inv_b_min);
     /* ControlParameters (error_pole is not a parameter of the FMU: its default is valid) */
     if (!finite_positive(msg, size, "control.k", k)) return 0;
     for (i = 0; i < VR_CONTROL_LAMBDA_COUNT; i++) {
@@ -289,14 +296,13 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     }
     /* MTNParameters */
     if (!finite_positive(msg, size, "sample_time", h)) return 0;
-    bound = h * gain * beta_s * beta_f / ell;
+    /* gradient: lambda_max(P) <= beta_f / ell; least squares: (P + ridge I)^-1 P < I */
+    bound = law == 0 ? h * gain * beta_s * beta_f / ell : h * gain * beta_s;
     if (!(bound < 2.0)) {
         fmu_repr(gain, text, sizeof(text));
         msg[0] = '\0';
-        fmu_append(msg, size,
-                   "estimator.gain too large for sample_time: h*gain*beta_s*beta_f/ell = %.3g "
-                   "must be < 2, got %s",
-                   bound, text);
+        fmu_append(msg, size, "estimator.gain too large for sample_time: %s = %.3g must be < 2, got %s",
+                   law == 0 ? "h*gain*beta_s*beta_f/ell" : "h*gain*beta_s", bound, text);
         return 0;
     }
     /* check_structure */
@@ -357,6 +363,9 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     d->gamma = gamma;
     d->adapt = h * gain;
     d->adapt_s = h * gain * beta_s;
+    d->least_squares = law == 1;
+    d->ridge = ridge;
+    d->w1_min = inv_b_min * sig[N] / u_scale;
     d->w_norm_max = w_norm_max;
     d->k = k;
     d->u_min = u_min;
@@ -682,10 +691,36 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
         for (i = 0; i < NN; i++) w[i] += a1 * eta[i];
         for (i = 0; i < NN; i++) w[NN + i] += step_nu * eta[i];
     }
-    for (i = 0; i < 2 * NN; i++) w[i] += -d->adapt_s * s_err[i];
+    if (d->least_squares) {
+        /* _adapt_on_s, least squares: W -= h Gamma beta_s (P + rho I)^-1 S; no step in
+           the sample in which rounding cost P + rho I its definiteness (LAPACK info != 0) */
+        double *a = m->scratch;
+        const double *p = st + lay->p;
+        for (i = 0; i < 4 * NN * NN; i++) a[i] = p[i];
+        for (i = 0; i < 2 * NN; i++) a[i * 2 * NN + i] += d->ridge;
+        if (linalg_cholesky_solve(2 * NN, a, s_err) == 0)
+            for (i = 0; i < 2 * NN; i++) w[i] += -d->adapt_s * s_err[i];
+    } else {
+        for (i = 0; i < 2 * NN; i++) w[i] += -d->adapt_s * s_err[i];
+    }
     sum = 0.0;
     for (i = 0; i < 2 * NN; i++) sum += w[i] * w[i];
     w_norm = sqrt(sum);
+    {
+        /* _project: w1^T eta >= 1/B_max (scaled), the smallest change of w1, along eta */
+        double w1_now = 0.0, eta2 = 0.0;
+        for (i = 0; i < NN; i++) {
+            w1_now += w[i] * eta[i];
+            eta2 += eta[i] * eta[i];
+        }
+        if (w1_now < d->w1_min) {
+            const double c = (d->w1_min - w1_now) / eta2;
+            for (i = 0; i < NN; i++) w[i] += c * eta[i];
+            sum = 0.0;
+            for (i = 0; i < 2 * NN; i++) sum += w[i] * w[i];
+            w_norm = sqrt(sum);
+        }
+    }
 
     /* 7. the prefilter advances with y_ref */
     if (!d->external_ref) {

@@ -35,6 +35,8 @@ typedef struct {
     double fa, fb0, fb1, theta;
     double cascade[CTRL_FILTER_MAX][CTRL_FILTER_MAX + 2];
     double decay, pq_gain, gamma, adapt, adapt_s, w_norm_max, k, u_min, u_max;
+    int least_squares; /* estimator.law: 0 gradient, 1 least_squares */
+    double ridge, w1_min;
     double ref_ad[CTRL_REF_MAX][CTRL_REF_MAX], ref_bd[CTRL_REF_MAX], ref_row[CTRL_REF_MAX];
     double ref_in;
     double inv_b_init;
@@ -54,6 +56,7 @@ struct ModelDataTag {
     CtrlLayout lay;
     double state[CTRL_STATE_MAX];
     double saved[CTRL_STATE_MAX]; /* rollback of a step of several samples */
+    double scratch[4 * CTRL_TERMS * CTRL_TERMS]; /* P + rho I and its Cholesky factor */
 };
 
 #endif
