@@ -7,9 +7,11 @@ and two sizes of its own approximator), on top of the shared
 in the pure-Python loop, which the FMU co-simulation reproduces bit for bit
 (``tests/test_cosim.py``), and is scored by :func:`mtn_fmu.paper.comparison_score`. A point
 whose loop diverges scores ``inf``; a point the parameter checks refuse is listed as
-``invalid``. Of each method's points, those that identify ``1/B_n`` within 5 % at the end
-of the tracking run are preferred (:func:`mtn_fmu.paper.eligible`); the lowest score among
-them, or among all if there is none, is :data:`mtn_fmu.paper.PAPER_TUNING`.
+``invalid``. Each converged point is also run with one extra sample of loop delay
+(:data:`mtn_fmu.paper.DELAY_CHECK`). The ranking, the same for every method, is
+:func:`mtn_fmu.paper.selection_key`: robust to that delay first, then identifying
+``1/B_n`` within 5 % at the end of the tracking run, then the lower score. The first of
+each method is :data:`mtn_fmu.paper.PAPER_TUNING`.
 ``examples/reference/tuning.csv`` is the committed table of the whole search.
 
 Run with ``python examples/tune_paper.py [--workers 2] [--output tuning.csv]`` (about
@@ -33,13 +35,15 @@ from mtn_fmu.metrics import TrackingMetrics
 from mtn_fmu.paper import (
     APPROXIMATORS,
     COMPARISON_SETTINGS,
+    DELAY_CHECK,
     SCENARIOS,
     TUNING_GRID,
+    Scenario,
     Tuning,
     comparison_score,
-    eligible,
+    selection_key,
 )
-from mtn_fmu.parameters import ControllerStructure
+from mtn_fmu.parameters import ControllerStructure, MTNParameters
 from mtn_fmu.simulation import simulate_closed_loop
 from plant_models import HydraulicParameters, HydraulicServo
 
@@ -58,6 +62,7 @@ COLUMNS = (
     "tracking_mae",
     "tracking_mape",
     "inv_b_ratio",
+    "delay_robust",
     "score",
 )
 
@@ -75,6 +80,7 @@ class TuningPoint:
     metrics: Mapping[str, tuple[float, float, float]]  # scenario -> (RMSE, MAE, MAPE)
     inv_b_ratio: float  # identified over true 1/B_n at the end of the tracking run
     score: float
+    delay_robust: bool = False  # survives DELAY_CHECK with one sample of extra delay
     message: str = ""
 
     def row(self) -> dict[str, str]:
@@ -93,6 +99,7 @@ class TuningPoint:
             for label, value in zip(("rmse", "mae", "mape"), got, strict=True):
                 row[f"{scenario}_{label}"] = f"{value:.6g}"
         row["inv_b_ratio"] = f"{self.inv_b_ratio:.6g}"
+        row["delay_robust"] = str(self.delay_robust).lower()
         row["score"] = f"{self.score:.6g}"
         return row
 
@@ -119,6 +126,7 @@ def point_from_row(row: Mapping[str, str]) -> TuningPoint:
         metrics,  # type: ignore[arg-type]
         float(row["inv_b_ratio"]),
         float(row["score"]),
+        row["delay_robust"] == "true",
     )
 
 
@@ -131,7 +139,7 @@ def evaluate(
     try:
         tuning = Tuning(structure, changes)
     except ValueError as exc:
-        return TuningPoint(structure, changes, "invalid", {}, math.nan, math.inf, str(exc))
+        return TuningPoint(structure, changes, "invalid", {}, math.nan, math.inf, message=str(exc))
     params = tuning.parameters()
     metrics: dict[str, tuple[float, float, float]] = {}
     inv_b_ratio = math.nan
@@ -142,14 +150,36 @@ def evaluate(
             result = simulate_closed_loop(controller, HydraulicServo(), scenario.reference, stop)
         except (ControllerDivergedError, NonFiniteInputError) as exc:
             return TuningPoint(
-                structure, changes, "diverged", metrics, math.nan, math.inf, f"{name}: {exc}"
+                structure,
+                changes,
+                "diverged",
+                metrics,
+                math.nan,
+                math.inf,
+                message=f"{name}: {exc}",
             )
         m = result.metrics()
         metrics[name] = (m.rmse, m.mae, m.mape)
         if name == "tracking":
             inv_b_ratio = float(result["inv_b_hat"][-1]) * HydraulicParameters().f23
     score = comparison_score({name: TrackingMetrics(*v) for name, v in metrics.items()})
-    return TuningPoint(structure, changes, "ok", metrics, inv_b_ratio, score)
+    robust = all(survives_delay(structure, params, s) for s in SCENARIOS.values())
+    return TuningPoint(structure, changes, "ok", metrics, inv_b_ratio, score, robust)
+
+
+def survives_delay(
+    structure: ControllerStructure, params: MTNParameters, scenario: Scenario
+) -> bool:
+    """Whether the loop survives the first :data:`DELAY_CHECK` seconds of ``scenario`` with
+    one extra sample of measurement delay."""
+    controller = MTNController(structure, params)
+    try:
+        simulate_closed_loop(
+            controller, HydraulicServo(), scenario.reference, DELAY_CHECK, measurement_delay=1
+        )
+    except (ControllerDivergedError, NonFiniteInputError):
+        return False
+    return True
 
 
 def _evaluate_task(
@@ -200,18 +230,17 @@ def _report(on: bool, i: int, total: int, point: TuningPoint, start: float) -> N
 
 
 def best(points: Iterable[TuningPoint]) -> dict[str, TuningPoint]:
-    """The chosen point of each approximator, by the rule of :func:`mtn_fmu.paper.eligible`:
-    the lowest score among the points that identify ``1/B_n`` (within
-    :data:`~mtn_fmu.paper.IDENTIFICATION_TOLERANCE`), or among all converged points if
-    none does (the first of equals, in grid order)."""
-    groups: dict[str, list[TuningPoint]] = {}
-    for point in points:
-        if point.status == "ok":
-            groups.setdefault(point.structure.approximator, []).append(point)
+    """The chosen converged point of each approximator: the smallest
+    :func:`mtn_fmu.paper.selection_key` (the first of equals, in grid order)."""
     out: dict[str, TuningPoint] = {}
-    for a, group in groups.items():
-        pool = [p for p in group if eligible(p.inv_b_ratio)] or group
-        out[a] = min(pool, key=lambda p: p.score)
+    for point in points:
+        a = point.structure.approximator
+        key = selection_key(point.delay_robust, point.inv_b_ratio, point.score)
+        if point.status == "ok" and (
+            a not in out
+            or key < selection_key(out[a].delay_robust, out[a].inv_b_ratio, out[a].score)
+        ):
+            out[a] = point
     return out
 
 

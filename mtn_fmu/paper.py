@@ -24,6 +24,7 @@ from mtn_fmu.reference import Reference, SineReference, StepReference
 __all__ = [
     "APPROXIMATORS",
     "COMPARISON_SETTINGS",
+    "DELAY_CHECK",
     "IDENTIFICATION_TOLERANCE",
     "PAPER_TABLES",
     "PAPER_TUNING",
@@ -33,7 +34,8 @@ __all__ = [
     "Tuning",
     "TuningGrid",
     "comparison_score",
-    "eligible",
+    "identifies",
+    "selection_key",
 ]
 
 ParameterValue = float | int | str
@@ -111,12 +113,18 @@ class Tuning:
 
 #: Set for all three methods alike before the search (README, "The paper's comparison"):
 #: a third filter stage, which cuts the steady-state equation error of the regression (19)
-#: from sample-rate chatter, and the prefilter pole, the largest multiple of 10 rad/s below
-#: 450 rad/s (where the loop diverges at t < 30 ms for every approximator and either law).
+#: from sample-rate chatter, and the prefilter pole: the largest multiple of 5 rad/s at
+#: which the package defaults still survive one extra sample of loop delay (see
+#: :data:`DELAY_CHECK`; at 410 rad/s they diverge within 30 ms).
 COMPARISON_SETTINGS: tuple[tuple[str, ParameterValue], ...] = (
-    ("reference.bandwidth", 420.0),
+    ("reference.bandwidth", 405.0),
     ("filter.order", 3),
 )
+
+#: The robustness check of every grid point: each scenario's first ``DELAY_CHECK`` seconds
+#: with one extra sample of measurement delay, which a parallel (Jacobi) master such as
+#: FMPy's SSP simulation adds. A tuning that fails it works with a sequential master only.
+DELAY_CHECK = 0.5
 
 
 @dataclass(frozen=True)
@@ -177,11 +185,18 @@ def comparison_score(metrics: Mapping[str, TrackingMetrics]) -> float:
 IDENTIFICATION_TOLERANCE = 0.05
 
 
-def eligible(inv_b_ratio: float) -> bool:
-    """Whether a run's final identified-over-true ``1/B_n`` meets
-    :data:`IDENTIFICATION_TOLERANCE`: the first criterion of the selection, for every
-    method alike; the :func:`comparison_score` decides among the points that meet it."""
+def identifies(inv_b_ratio: float) -> bool:
+    """Whether a run's final identified-over-true ``1/B_n`` is within
+    :data:`IDENTIFICATION_TOLERANCE` of 1."""
     return math.isfinite(inv_b_ratio) and abs(inv_b_ratio - 1.0) <= IDENTIFICATION_TOLERANCE
+
+
+def selection_key(delay_robust: bool, inv_b_ratio: float, score: float) -> tuple[bool, bool, float]:
+    """The order in which the search ranks a method's converged points, the same for all
+    methods (the smallest wins): first the points that pass :data:`DELAY_CHECK`, then,
+    among those, the points that :func:`identifies` ``1/B_n``, then the lower
+    :func:`comparison_score`."""
+    return (not delay_robust, not identifies(inv_b_ratio), score)
 
 
 def _chosen(structure: ControllerStructure, law: str, gain: float, ell: float) -> Tuning:
@@ -191,12 +206,10 @@ def _chosen(structure: ControllerStructure, law: str, gain: float, ell: float) -
 
 #: The chosen point of :data:`TUNING_GRID` for each method (``examples/tune_paper.py``; the
 #: whole search is ``examples/reference/tuning.csv``, and a test checks that these are its
-#: choices). Only the MTN has points that identify ``1/B_n`` within 5 %; the RBF and BPNN
-#: rows are their best-scoring points.
+#: choices). All three pass :data:`DELAY_CHECK`; only the MTN's identifies ``1/B_n``.
+_LEAST_SQUARES = "least_squares"
 PAPER_TUNING: dict[str, Tuning] = {
-    "mtn": _chosen(ControllerStructure(approximator="mtn", t=1), "least_squares", 0.1, 0.01),
-    "bpnn": _chosen(
-        ControllerStructure(approximator="bpnn", hidden=10), "least_squares", 1.0, 0.01
-    ),
-    "rbf": _chosen(ControllerStructure(approximator="rbf", centres=3), "least_squares", 1.0, 1.0),
+    "mtn": _chosen(ControllerStructure(approximator="mtn", t=1), _LEAST_SQUARES, 0.01, 0.01),
+    "bpnn": _chosen(ControllerStructure(approximator="bpnn", hidden=20), _LEAST_SQUARES, 0.01, 1.0),
+    "rbf": _chosen(ControllerStructure(approximator="rbf", centres=2), _LEAST_SQUARES, 0.01, 1.0),
 }

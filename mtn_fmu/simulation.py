@@ -9,6 +9,7 @@ advances over ``[t_k, t_{k+1})`` with ``u_k`` held.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,6 +56,7 @@ def simulate_closed_loop(
     reference: Reference,
     stop_time: float,
     start_time: float = 0.0,
+    measurement_delay: int = 0,
 ) -> ClosedLoopResult:
     """Run the sampled loop at the controller's sample time from ``start_time`` to ``stop_time``.
 
@@ -68,7 +70,16 @@ def simulate_closed_loop(
         ``y_ref(t)``.
     stop_time, start_time : float
         ``[t_0, T]``; ``(T - t_0) / h`` must be a whole number of samples.
+    measurement_delay : int
+        Samples by which the controller's ``y`` lags the plant's: 0 for a sequential
+        (Gauss-Seidel) master, 1 for what a parallel (Jacobi) master such as FMPy's SSP
+        simulation adds. Before ``t_0`` the plant's initial output is repeated. The
+        recorded ``y`` is the plant's own.
     """
+    if isinstance(measurement_delay, bool) or not (
+        isinstance(measurement_delay, int) and measurement_delay >= 0
+    ):
+        raise ValueError(f"measurement_delay must be an integer >= 0, got {measurement_delay!r}")
     h = controller.h
     span = stop_time - start_time
     if not (math.isfinite(span) and span > 0):
@@ -88,15 +99,18 @@ def simulate_closed_loop(
     data = np.zeros(steps + 1, dtype=[(name, "f8") for name in names])
     rows = np.empty((steps + 1, len(names)))
     y = plant.output
+    # y_k, .., y_(k-d): the controller reads the oldest
+    history = deque([y] * (measurement_delay + 1), maxlen=measurement_delay + 1)
     for k in range(steps + 1):
         x = plant.state
-        u = controller.step(y, r[k])
+        u = controller.step(history[0], r[k])
         o = controller.outputs
         rows[k, :9] = (t[k], r[k], y, u, o.x_d[0], o.nu, o.inv_b_hat, o.a_over_b_hat, o.w_norm)
         rows[k, 9 : 9 + n + 1] = o.z_hat
         rows[k, 9 + n + 1 :] = x
         if k < steps:
             y = plant.step(u, h)
+            history.append(y)
     for j, name in enumerate(names):
         data[name] = rows[:, j]
     return ClosedLoopResult(data, h, {"steps": steps})

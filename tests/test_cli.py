@@ -20,9 +20,10 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from mtn_fmu import StepReference
+from mtn_fmu import MTNController, StepReference, simulate_closed_loop
 from mtn_fmu.cli import main
 from mtn_fmu.cosim import cosimulate
+from plant_models import HydraulicServo
 
 STOP = "0.05"  # 500 communication steps of the default 1e-4 s
 
@@ -171,6 +172,24 @@ def test_written_ssp_is_valid_and_simulates_with_fmpy(full_run):
     assert np.all(np.isfinite(y)) and 0.0 < y[-1] < 1.0
     assert np.all(result["y"] == y)  # the system output is the plant output
     assert np.all(np.isfinite(result["controller.u"])) and result["controller.u"][-1] > 0.0
+
+
+def test_ssp_master_adds_one_sample_of_measurement_delay(full_run):
+    """FMPy's SSP master steps both FMUs from the same old values (Jacobi): the loop is the
+    pure-Python loop with ``measurement_delay=1``, recorded one row later (the plant holds
+    its initial state over the first step). Measured agreement 1.7e-11."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    ssp = full_run[3] / "loop.ssp"
+    result = simulate_ssp(str(ssp), stop_time=0.02, step_size=1e-4, input={"y_ref": lambda t: 1.0})
+    delayed = simulate_closed_loop(
+        MTNController(), HydraulicServo(), StepReference(1.0), 0.02, measurement_delay=1
+    )
+    sequential = simulate_closed_loop(MTNController(), HydraulicServo(), StepReference(1.0), 0.02)
+    y = result["plant.y"]
+    assert y[0] == 0.0
+    np.testing.assert_allclose(y[1:], delayed["y"][:-1], rtol=0, atol=1e-9)
+    assert np.abs(y[1:] - sequential["y"][:-1]).max() > 1e-3
 
 
 def _bindings(ssp: Path) -> dict[str, dict[str, tuple[str, str]]]:

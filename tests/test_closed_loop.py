@@ -20,7 +20,7 @@ from mtn_fmu import (
     StepReference,
     simulate_closed_loop,
 )
-from plant_models import ManipulatorParameters, motor_driven_link
+from plant_models import HydraulicServo, ManipulatorParameters, motor_driven_link
 
 
 def _bounded(result):
@@ -91,3 +91,30 @@ def test_nonlinear_plant(reference, stop, rmse_max, final_max, loop_max):
     # the loop follows its prefiltered reference closely (the rest is the prefilter's lag)
     assert np.abs(r["y"] - r["y_d"])[r.time >= 2.0].max() < loop_max
     assert math.isfinite(r["inv_b_hat"][-1])
+
+
+def test_measurement_delay_feeds_the_controller_older_samples():
+    """``measurement_delay=d``: the controller reads ``y_(k-d)`` (the initial output before
+    ``t_0``), exactly as a hand-written loop does; ``d = 0`` is the ordinary loop."""
+    stop = 0.01
+    plain = simulate_closed_loop(MTNController(), HydraulicServo(), StepReference(1.0), stop)
+    zero = simulate_closed_loop(
+        MTNController(), HydraulicServo(), StepReference(1.0), stop, measurement_delay=0
+    )
+    assert np.array_equal(plain.data, zero.data)
+    for d in (1, 3):
+        result = simulate_closed_loop(
+            MTNController(), HydraulicServo(), StepReference(1.0), stop, measurement_delay=d
+        )
+        ctrl, plant = MTNController(), HydraulicServo()
+        ys, us = [plant.output], []
+        for k in range(round(stop / ctrl.h) + 1):
+            us.append(ctrl.step(ys[max(k - d, 0)], 1.0))
+            ys.append(plant.step(us[-1], ctrl.h))
+        assert np.array_equal(result["u"], us)
+        assert np.array_equal(result["y"], ys[:-1])  # the recorded y is the plant's own
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="measurement_delay"):
+            simulate_closed_loop(
+                MTNController(), HydraulicServo(), StepReference(1.0), stop, measurement_delay=bad
+            )

@@ -77,11 +77,15 @@ from mtn_fmu import (
     simulate_closed_loop,
 )
 from mtn_fmu.controller import ControllerState
+from mtn_fmu.cosim import cosimulate
 from mtn_fmu.errors import ControllerDivergedError
+from mtn_fmu.paper import PAPER_TUNING, SCENARIOS
 from mtn_fmu.parameters import hurwitz_from_pole
 from plant_models import HydraulicServo
 from plant_models.hydraulic import HydraulicParameters
 from plant_models.hydraulic_fmu import plant_spec
+
+REFERENCE_RUNS = Path(__file__).resolve().parent.parent / "examples" / "reference"
 
 H = 1e-4
 DISCARD, ERROR = 2, 3
@@ -997,3 +1001,35 @@ def test_no_memory_errors_under_valgrind(host, unzipped, version):
     assert result.returncode == 0, result.stdout + result.stderr
     assert result.stdout.strip().endswith("PASSED")
     assert "ERROR SUMMARY" not in result.stderr or "0 errors" in result.stderr
+
+
+def test_native_fmus_reproduce_the_papers_mtn_run(tmp_path):
+    """The comparison's MTN setup (t = 1, least-squares law, PAPER_TUNING) in the native
+    controller and plant FMUs, 20 s of tracking through ``cosimulate``: the committed
+    reference run of the Python FMUs, in the band of ``tests/test_paper_regression.py``.
+
+    Not bit for bit: the Cholesky solves round differently (see the back-to-back variants).
+    The steady-state chatter of u (about 0.04 peak to peak) then amplifies that difference
+    from 3e-11 in y at 0.1 s to 1.5e-4 at 1 s, where it stays bounded (measured: 1.5e-4 in
+    y at most, 5e-4 of 1/B_n in inv_b_hat)."""
+    tuning = PAPER_TUNING["mtn"]
+    paths = build_native_fmus(tmp_path, tuning.structure, fmi_versions=(2,))
+    controller = next(p for p in paths if p.name.startswith("MTNController"))
+    plant = next(p for p in paths if p.name.startswith("HydraulicServo"))
+    scenario = SCENARIOS["tracking"]
+    result = cosimulate(
+        controller,
+        plant,
+        scenario.reference,
+        scenario.stop_time,
+        scenario.step_size,
+        controller_parameters=tuning.values,
+    )
+    reference = REFERENCE_RUNS / "tracking_mtn.csv"
+    ref = np.genfromtxt(reference, delimiter=",", names=True)
+    fresh = result.data[::100]
+    assert len(fresh) == len(ref)
+    assert np.abs(fresh["y"] - ref["y"]).max() <= 5e-4
+    true = 1.0 / HydraulicParameters().f23
+    np.testing.assert_allclose(fresh["inv_b_hat"], ref["inv_b_hat"], rtol=0.05, atol=0.05 * true)
+    assert fresh["inv_b_hat"][-1] / true == pytest.approx(1.0, abs=0.05)

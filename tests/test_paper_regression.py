@@ -52,7 +52,7 @@ def test_tables_and_figures_are_written(reproduction):
     for name in ("figure3", "figure4", "inv_b_hat"):
         assert files[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = files["table1.md"].read_text()
-    assert "| MTN | 0.0276" in table and "| 0.03360 |" in table
+    assert "| MTN | 0.02809" in table and "| 0.03360 |" in table
 
 
 def test_fmu_runs_reproduce_the_tuning_search(reproduction):
@@ -68,27 +68,32 @@ def test_fmu_runs_reproduce_the_tuning_search(reproduction):
 def test_metrics_against_the_paper(reproduction):
     m = reproduction.metrics
     # the paper's MTN bar (Tables 1 and 2): RMSE 0.0336 / 0.01997, MAE 0.04857 / 0.04468
-    assert m["step"]["mtn"].rmse <= 0.0336  # measured 0.02765
-    assert m["step"]["mtn"].mae <= 0.04857  # measured 0.00113
-    assert m["tracking"]["mtn"].rmse <= 0.01997  # measured 0.01958
-    assert m["tracking"]["mtn"].mae <= 0.04468  # measured 0.00116
+    assert m["step"]["mtn"].rmse <= 0.0336  # measured 0.028092
+    assert m["step"]["mtn"].mae <= 0.04857  # measured 0.001206
+    assert m["tracking"]["mtn"].rmse <= 0.01997  # measured 0.019892
+    assert m["tracking"]["mtn"].mae <= 0.04468  # measured 0.001207
 
 
 def test_the_three_methods_track_alike(reproduction):
     """What the reproduction finds instead of the paper's ranking: with the same search for
-    each, the three methods' RMSE lie within 0.3 % of each other in both scenarios and
-    their MAE within 6 % (measured: 0.19 % and 0.19 %, 4.6 % and 0.9 %), because the first
-    20 ms of the transient decide all three metrics."""
+    each, the three methods' RMSE lie within 0.05 % of each other in both scenarios and
+    their MAE within 8 % (measured: 0.006 % and 0.012 %, 5.6 % and 2.2 %), because the
+    first 20 ms of the transient decide all three metrics. The MTN has the lowest tracking
+    MAE and MAPE; the BPNN the lowest RMSE in both (by 3e-7 and 1.3e-6)."""
     for scenario in SCENARIOS:
         rmse = [m.rmse for m in reproduction.metrics[scenario].values()]
         mae = [m.mae for m in reproduction.metrics[scenario].values()]
-        assert max(rmse) / min(rmse) < 1.003, (scenario, rmse)
-        assert max(mae) / min(mae) < 1.06, (scenario, mae)
+        assert max(rmse) / min(rmse) < 1.0005, (scenario, rmse)
+        assert max(mae) / min(mae) < 1.08, (scenario, mae)
+    tracking = reproduction.metrics["tracking"]
+    for other in ("rbf", "bpnn"):
+        assert tracking["mtn"].mae < tracking[other].mae
+        assert tracking["mtn"].mape < tracking[other].mape
 
 
 def test_only_the_mtn_identifies_the_inverse_gain(reproduction):
     true = 1.0 / HydraulicParameters().f23
     final = {a: reproduction.runs["tracking", a]["inv_b_hat"][-1] / true for a in APPROXIMATORS}
-    assert final["mtn"] == pytest.approx(1.0, abs=0.05)  # measured 0.988
-    assert abs(final["rbf"] - 1.0) > 0.05  # measured 0.086
-    assert abs(final["bpnn"] - 1.0) > 0.05  # measured 1.888
+    assert final["mtn"] == pytest.approx(1.0, abs=0.05)  # measured 0.993
+    assert abs(final["rbf"] - 1.0) > 0.05  # measured 0.005
+    assert abs(final["bpnn"] - 1.0) > 0.05  # measured 2.095

@@ -17,7 +17,8 @@ from mtn_fmu.paper import (
     TUNING_GRID,
     Tuning,
     comparison_score,
-    eligible,
+    identifies,
+    selection_key,
 )
 from mtn_fmu.parameters import ControllerStructure, MTNParameters
 
@@ -58,14 +59,30 @@ def test_committed_choices_are_the_choices_of_the_committed_table():
 
 def test_only_the_mtn_identifies_the_inverse_gain_in_the_search():
     points = [p for p in tune_paper.read_table(TABLE) if p.status == "ok"]
-    identifying = {p.structure.approximator for p in points if eligible(p.inv_b_ratio)}
+    identifying = {p.structure.approximator for p in points if identifies(p.inv_b_ratio)}
     assert identifying == {"mtn"}
     chosen = tune_paper.best(points)
-    assert chosen["mtn"].inv_b_ratio == pytest.approx(1.0, abs=0.05)
-    # the RBF and BPNN get their best-scoring points instead
+    assert all(p.delay_robust for p in chosen.values())
+    assert chosen["mtn"].inv_b_ratio == pytest.approx(1.0, abs=0.05)  # measured 0.993
+    # the RBF and BPNN get their best-scoring points among the delay-robust ones
     for a in ("rbf", "bpnn"):
-        ok = [p for p in points if p.structure.approximator == a]
-        assert chosen[a].score == min(p.score for p in ok)
+        robust = [p for p in points if p.structure.approximator == a and p.delay_robust]
+        assert chosen[a].score == min(p.score for p in robust)
+    # and the delay check bites: the best score of every method fails it
+    for a in APPROXIMATORS:
+        mine = [p for p in points if p.structure.approximator == a]
+        assert not min(mine, key=lambda p: p.score).delay_robust
+
+
+def test_selection_key_orders_robustness_then_identification_then_score():
+    keys = [
+        selection_key(True, 1.0, 0.20),  # robust, identifies
+        selection_key(True, 0.5, 0.10),  # robust
+        selection_key(False, 1.0, 0.01),  # identifies, not robust
+        selection_key(False, 0.5, 0.001),
+    ]
+    assert keys == sorted(keys)
+    assert selection_key(True, 1.0, 0.1) < selection_key(True, 1.0, 0.2)
 
 
 def test_score_is_one_at_the_papers_mtn_figures():
@@ -80,10 +97,10 @@ def test_score_is_one_at_the_papers_mtn_figures():
     assert comparison_score(one_bad) == pytest.approx(2.0, rel=1e-14)
 
 
-def test_eligibility_is_the_five_percent_band():
-    assert eligible(1.0) and eligible(0.9501) and eligible(1.0499)
-    assert not eligible(0.9499) and not eligible(1.0501)
-    assert not eligible(math.nan) and not eligible(-1.0)
+def test_identification_is_the_five_percent_band():
+    assert identifies(1.0) and identifies(0.9501) and identifies(1.0499)
+    assert not identifies(0.9499) and not identifies(1.0501)
+    assert not identifies(math.nan) and not identifies(-1.0)
 
 
 def test_tuning_is_validated_on_construction():
@@ -104,6 +121,7 @@ def test_search_runs_and_round_trips_through_the_table(tmp_path):
     by_status = {s: [p for p in points if p.status == s] for s in ("ok", "diverged", "invalid")}
     assert len(by_status["invalid"]) == 2  # gradient, gain 1, ell 0.01, for both degrees
     assert by_status["ok"]
+    assert {p.delay_robust for p in by_status["ok"]} == {True, False}
     for p in by_status["ok"]:
         assert set(p.metrics) == {"step", "tracking"}
         assert all(math.isfinite(v) and v > 0 for m in p.metrics.values() for v in m)
@@ -112,8 +130,8 @@ def test_search_runs_and_round_trips_through_the_table(tmp_path):
         assert "too large for sample_time" in p.message
     path = tune_paper.write_table(tmp_path / "t.csv", points)
     back = tune_paper.read_table(path)
-    assert [(p.structure, p.changes, p.status) for p in back] == [
-        (p.structure, p.changes, p.status) for p in points
+    assert [(p.structure, p.changes, p.status, p.delay_robust) for p in back] == [
+        (p.structure, p.changes, p.status, p.delay_robust) for p in points
     ]
     for a, b in zip(back, points, strict=True):
         assert a.score == pytest.approx(b.score, rel=1e-5) or not math.isfinite(b.score)
