@@ -16,6 +16,7 @@ import pytest
 
 from mtn_fmu import StepReference
 from mtn_fmu.cli import main
+from mtn_fmu.paper import PAPER_TUNING
 from mtn_fmu.regress import check_golden
 from mtn_fmu.scenario import ScenarioError, load_scenario, read_signal_csv, scenario_metrics
 
@@ -45,12 +46,12 @@ def test_shipped_ci_scenarios_pass(tmp_path, capsys):
     goldens = {p: p.read_bytes() for p in (SCENARIOS / "golden").glob("*.csv")}
     code, out, err = _regress(capsys, str(SCENARIOS / "ci"), "--report-dir", str(tmp_path))
     assert code == 0, out + err
-    assert "3 passed, 0 failed, 0 errors" in out
+    assert "4 passed, 0 failed, 0 errors" in out
     suite = _junit(tmp_path).find("testsuite")
     assert suite is not None
-    assert (suite.get("tests"), suite.get("failures"), suite.get("errors")) == ("3", "0", "0")
+    assert (suite.get("tests"), suite.get("failures"), suite.get("errors")) == ("4", "0", "0")
     names = {case.get("name") for case in suite.iter("testcase")}
-    assert names == {"paper_step_ci", "paper_sine_ci", "hydraulic_loop_ci"}
+    assert names == {"paper_step_ci", "paper_sine_ci", "hydraulic_loop_ci", "paper_sine_tuned_ci"}
     summary = (tmp_path / "summary.md").read_text()
     assert "| `paper_step_ci` | passed |" in summary
     assert "y: all" in summary and "points within |d| <= 0.0005" in summary
@@ -60,7 +61,7 @@ def test_shipped_ci_scenarios_pass(tmp_path, capsys):
 
 def test_shipped_scenario_files_are_consistent():
     full = {p.stem: load_scenario(p) for p in sorted(SCENARIOS.glob("*.toml"))}
-    assert set(full) == {"paper_step", "paper_sine", "hydraulic_loop"}
+    assert set(full) == {"paper_step", "paper_sine", "hydraulic_loop", "paper_sine_tuned"}
     step, sine = full["paper_step"], full["paper_sine"]
     assert (step.run.stop_time, step.run.step_size) == (10.0, 1e-4)
     assert (sine.run.stop_time, sine.run.step_size) == (20.0, 1e-4)
@@ -68,6 +69,15 @@ def test_shipped_scenario_files_are_consistent():
     assert (sine.reference.offset, sine.reference.amplitude, sine.reference.omega) == (1, 0.1, 1)
     for s in (step, sine):  # plant at rest, default tuning
         assert not s.plant.parameters and not s.controller.parameters
+    # the comparison's MTN setup, as mtn_fmu.paper defines it
+    tuned, mtn = full["paper_sine_tuned"], PAPER_TUNING["mtn"]
+    assert tuned.reference == sine.reference and tuned.run == sine.run
+    assert dict(tuned.controller.parameters) == mtn.values
+    assert tuned.controller.build is not None
+    assert (tuned.controller.build.n, tuned.controller.build.t) == (
+        mtn.structure.n,
+        mtn.structure.t,
+    )
     others = [load_scenario(p) for p in sorted((SCENARIOS / "ci").glob("*.toml"))]
     for scenario in [*full.values(), *others]:
         golden = scenario.golden
