@@ -41,6 +41,10 @@ from plant_models import HydraulicServo
         (lambda: DifferentiatorParameters(input="y"), "differentiator.input"),
         (lambda: EstimatorParameters(gamma=0.0), "estimator.gamma"),
         (lambda: EstimatorParameters(beta_s=-1.0), "estimator.beta_s"),
+        (lambda: EstimatorParameters(law="rls"), "estimator.law"),
+        (lambda: EstimatorParameters(ridge=0.0), "estimator.ridge"),
+        (lambda: EstimatorParameters(inv_b_min=-1e-7), "estimator.inv_b_min"),
+        (lambda: EstimatorParameters(inv_b_min=math.nan), "estimator.inv_b_min"),
         (lambda: ReferenceParameters(mode="step"), "reference.mode"),
         (lambda: ReferenceParameters(bandwidth=math.inf), "reference.bandwidth"),
         (lambda: ScalingParameters(u_scale=0.0), "scaling.u_scale"),
@@ -53,6 +57,15 @@ from plant_models import HydraulicServo
             lambda: MTNParameters(estimator=EstimatorParameters(gain=1.0, beta_s=1e5)),
             "estimator.gain",
         ),
+        # the least-squares law's bound, h*gain*beta_s < 2, does not involve ell
+        (
+            lambda: MTNParameters(
+                estimator=EstimatorParameters(law="least_squares", gain=20.0, ell=1e3)
+            ),
+            "estimator.gain",
+        ),
+        (lambda: MTNParameters().replace({"estimator.rate": 1.0}), "estimator.rate"),
+        (lambda: MTNParameters().replace({"filter.order": 0}), "filter.order"),
     ],
 )
 def test_bad_parameters_name_the_parameter(make, name):
@@ -188,6 +201,20 @@ def test_replace_keeps_validation():
     with pytest.raises(ValueError, match=r"filter\.theta"):
         dataclasses.replace(p, filter=dataclasses.replace(p.filter, theta=-1.0))
     assert np.isfinite(MTNController(params=p).step(0.0, 0.0))
+
+
+def test_replace_by_dotted_names():
+    p = MTNParameters().replace({"sample_time": 2e-4, "estimator.law": "least_squares"})
+    assert p.sample_time == 2e-4 and p.estimator.law == "least_squares"
+    assert p.estimator.gain == MTNParameters().estimator.gain  # the rest untouched
+    assert MTNParameters().replace({}) == MTNParameters()
+    # the gradient law at gain 1 and ell 0.01 breaks its bound, the least-squares law not
+    with pytest.raises(ValueError, match=r"h\*gain\*beta_s\*beta_f/ell = 10"):
+        MTNParameters().replace({"estimator.gain": 1.0, "estimator.ell": 0.01})
+    q = MTNParameters().replace(
+        {"estimator.gain": 1.0, "estimator.ell": 0.01, "estimator.law": "least_squares"}
+    )
+    assert q.estimator.ell == 0.01
 
 
 def test_retuning_keeps_the_state_and_refuses_state_shaping_changes():

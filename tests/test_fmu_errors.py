@@ -219,6 +219,16 @@ BAD_PARAMETERS = [
     pytest.param({"sample_time": 0.0}, "sample_time must be a finite number > 0", id="h=0"),
     pytest.param({"control.k": math.nan}, "control.k must be a finite number > 0", id="k=nan"),
     pytest.param({"control.k": math.inf}, "control.k must be a finite number > 0", id="k=inf"),
+    pytest.param(
+        {"estimator.law": "newton"},
+        "estimator.law must be one of ('gradient', 'least_squares'), got 'newton'",
+        id="law",
+    ),
+    pytest.param(
+        {"estimator.law": "least_squares", "estimator.gain": 30.0},
+        "estimator.gain too large for sample_time: h*gain*beta_s = 3 must be < 2, got 30.0",
+        id="least-squares-bound",
+    ),
 ]
 
 
