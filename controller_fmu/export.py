@@ -101,7 +101,8 @@ class FmuSpec:
         return {v.name: i for i, v in enumerate(self.variables)}
 
 
-def _format_start(var: FmuVariable) -> str:
+def format_start(var: FmuVariable) -> str:
+    """A ``start`` attribute as FMI writes it (``INF``, ``true``, shortest float repr)."""
     value = var.start
     if var.type == "Real":
         x = float(value)  # type: ignore[arg-type]
@@ -179,7 +180,7 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
         sv = SubElement(mv, "ScalarVariable", attrs)
         type_attrs: dict[str, str] = {}
         if var.start is not None:
-            type_attrs["start"] = _format_start(var)
+            type_attrs["start"] = format_start(var)
         if var.unit:
             type_attrs["unit"] = var.unit
         SubElement(sv, var.type, type_attrs)
@@ -195,6 +196,17 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
             node = SubElement(structure, "InitialUnknowns")
             for i in initial:
                 SubElement(node, "Unknown", {"index": str(i + 1), "dependencies": ""})
+    return pretty_xml(root)
+
+
+def pretty_xml(root: Element) -> str:
+    """``root`` as indented UTF-8 XML (whitespace-only text of a parsed tree dropped first,
+    so that re-serialising a parsed description does not double its indentation)."""
+    for node in root.iter():
+        if node.text is not None and not node.text.strip():
+            node.text = None
+        if node.tail is not None and not node.tail.strip():
+            node.tail = None
     text = minidom.parseString(tostring(root, encoding="unicode")).toprettyxml(indent="  ")
     return text.replace('<?xml version="1.0" ?>', '<?xml version="1.0" encoding="UTF-8"?>')
 

@@ -10,7 +10,6 @@ are not FMU parameters.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
@@ -168,33 +167,17 @@ def controller_spec(structure: ControllerStructure | None = None) -> FmuSpec:
 
 def parameters_from_values(values: dict[str, Any], structure: ControllerStructure) -> MTNParameters:
     """Build (and so validate) :class:`MTNParameters` from the FMU's parameter values."""
-    defaults = MTNParameters()
-    groups: dict[str, dict[str, Any]] = {}
-    top: dict[str, Any] = {}
+    changes: dict[str, Any] = {}
     for var in controller_spec(structure).variables:
         if var.causality != "parameter":
             continue
         value = values[var.name]
-        path = var.target
-        if var.name != path:  # an element of a vector parameter
-            group, fieldname = path.split(".")
-            groups.setdefault(group, {}).setdefault(fieldname, []).append(float(value))
+        if var.name != var.target:  # an element of a vector parameter, in order
+            changes[var.target] = (*changes.get(var.target, ()), float(value))
             continue
-        if "." in path:
-            group, fieldname = path.split(".")
-            groups.setdefault(group, {})[fieldname] = value
-        else:
-            top[path] = value
-    for group in groups.values():
-        for key, value in group.items():
-            if isinstance(value, list):
-                group[key] = tuple(value)
-    for key, value in top.items():
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ValueError(f"{key} must be finite, got {value!r}")
-    kwargs: dict[str, Any] = dict(top)
-    for group, fields_ in groups.items():
-        kwargs[group] = dataclasses.replace(getattr(defaults, group), **fields_)
-    params = MTNParameters(**kwargs)
+        if "." not in var.target and isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"{var.target} must be finite, got {value!r}")
+        changes[var.target] = value
+    params = MTNParameters().replace(changes)
     params.check_structure(structure)
     return params

@@ -5,7 +5,7 @@ Every method (MTN, RBF, BPNN) gets the same search: the 24 points of
 and two sizes of its own approximator), on top of the shared
 :data:`~mtn_fmu.paper.COMPARISON_SETTINGS`. Each point runs both of the paper's scenarios
 in the pure-Python loop, which the FMU co-simulation reproduces bit for bit
-(``tests/test_cosim.py``), and is scored by :func:`mtn_fmu.paper.comparison_score`. A point
+(``tests/test_fmu.py``), and is scored by :func:`mtn_fmu.paper.comparison_score`. A point
 whose loop diverges scores ``inf``; a point the parameter checks refuse is listed as
 ``invalid``. Each converged point is also run with one extra sample of loop delay
 (:data:`mtn_fmu.paper.DELAY_CHECK`). The ranking, the same for every method, is
@@ -26,6 +26,7 @@ import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,27 +48,25 @@ from mtn_fmu.parameters import ControllerStructure, MTNParameters
 from mtn_fmu.simulation import simulate_closed_loop
 from plant_models import HydraulicParameters, HydraulicServo
 
-#: The columns of the search table, in order.
+Changes = tuple[tuple[str, float | int | str], ...]
+_SIZE_FIELD = {a: field for a, (field, _) in TUNING_GRID.size.items()}
+_METRICS = ("rmse", "mae", "mape")
+
+#: The columns of the search table, in order: derived from the grid and the scenarios.
 COLUMNS = (
     "approximator",
     "size",
-    "estimator.law",
-    "estimator.gain",
-    "estimator.ell",
+    *(name for name, _ in TUNING_GRID.common),
     "status",
-    "step_rmse",
-    "step_mae",
-    "step_mape",
-    "tracking_rmse",
-    "tracking_mae",
-    "tracking_mape",
+    *(f"{scenario}_{m}" for scenario in SCENARIOS for m in _METRICS),
     "inv_b_ratio",
     "delay_robust",
     "score",
 )
 
-Changes = tuple[tuple[str, float | int | str], ...]
-_SIZE_FIELD = {a: field for a, (field, _) in TUNING_GRID.size.items()}
+
+def _cell(value: float | int | str) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 @dataclass(frozen=True)
@@ -86,17 +85,12 @@ class TuningPoint:
     def row(self) -> dict[str, str]:
         values = dict(self.changes)
         size = getattr(self.structure, _SIZE_FIELD[self.structure.approximator])
-        row = {
-            "approximator": self.structure.approximator,
-            "size": str(size),
-            "estimator.law": str(values["estimator.law"]),
-            "estimator.gain": f"{values['estimator.gain']:g}",
-            "estimator.ell": f"{values['estimator.ell']:g}",
-            "status": self.status,
-        }
+        row = {"approximator": self.structure.approximator, "size": str(size)}
+        row.update({name: _cell(values[name]) for name, _ in TUNING_GRID.common})
+        row["status"] = self.status
         for scenario in SCENARIOS:
             got = self.metrics.get(scenario, (math.nan,) * 3)
-            for label, value in zip(("rmse", "mae", "mape"), got, strict=True):
+            for label, value in zip(_METRICS, got, strict=True):
                 row[f"{scenario}_{label}"] = f"{value:.6g}"
         row["inv_b_ratio"] = f"{self.inv_b_ratio:.6g}"
         row["delay_robust"] = str(self.delay_robust).lower()
@@ -108,14 +102,13 @@ def point_from_row(row: Mapping[str, str]) -> TuningPoint:
     """The :class:`TuningPoint` of a row of :func:`write_table` (without its message)."""
     a = row["approximator"]
     structure = ControllerStructure(approximator=a, **{_SIZE_FIELD[a]: int(row["size"])})
+    # each value back to the type of the grid's values of its axis
     changes = (
         *COMPARISON_SETTINGS,
-        ("estimator.law", row["estimator.law"]),
-        ("estimator.gain", float(row["estimator.gain"])),
-        ("estimator.ell", float(row["estimator.ell"])),
+        *((name, type(values[0])(row[name])) for name, values in TUNING_GRID.common),
     )
     metrics = {
-        name: tuple(float(row[f"{name}_{m}"]) for m in ("rmse", "mae", "mape"))
+        name: tuple(float(row[f"{name}_{m}"]) for m in _METRICS)
         for name in SCENARIOS
         if not math.isnan(float(row[f"{name}_rmse"]))
     }
@@ -205,14 +198,9 @@ def search(
         raise ValueError(f"workers must be >= 1, got {workers}")
     start = time.perf_counter()
     points: list[TuningPoint] = []
-    if workers == 1:
-        results: Iterable[TuningPoint] = map(_evaluate_task, tasks)
+    with ProcessPoolExecutor(workers) if workers > 1 else nullcontext() as pool:
+        results = (pool.map if pool is not None else map)(_evaluate_task, tasks)
         for i, point in enumerate(results, 1):
-            points.append(point)
-            _report(progress, i, len(tasks), point, start)
-        return points
-    with ProcessPoolExecutor(workers) as pool:
-        for i, point in enumerate(pool.map(_evaluate_task, tasks), 1):
             points.append(point)
             _report(progress, i, len(tasks), point, start)
     return points
@@ -221,10 +209,10 @@ def search(
 def _report(on: bool, i: int, total: int, point: TuningPoint, start: float) -> None:
     if on:
         row = point.row()
+        axes = " ".join(f"{name}={row[name]}" for name, _ in TUNING_GRID.common)
         print(
             f"[{i}/{total}, {time.perf_counter() - start:.0f} s] {row['approximator']} "
-            f"size={row['size']} {row['estimator.law']} gain={row['estimator.gain']} "
-            f"ell={row['estimator.ell']}: {point.status} score={row['score']}",
+            f"size={row['size']} {axes}: {point.status} score={row['score']}",
             flush=True,
         )
 
@@ -232,16 +220,14 @@ def _report(on: bool, i: int, total: int, point: TuningPoint, start: float) -> N
 def best(points: Iterable[TuningPoint]) -> dict[str, TuningPoint]:
     """The chosen converged point of each approximator: the smallest
     :func:`mtn_fmu.paper.selection_key` (the first of equals, in grid order)."""
-    out: dict[str, TuningPoint] = {}
+    groups: dict[str, list[TuningPoint]] = {}
     for point in points:
-        a = point.structure.approximator
-        key = selection_key(point.delay_robust, point.inv_b_ratio, point.score)
-        if point.status == "ok" and (
-            a not in out
-            or key < selection_key(out[a].delay_robust, out[a].inv_b_ratio, out[a].score)
-        ):
-            out[a] = point
-    return out
+        if point.status == "ok":
+            groups.setdefault(point.structure.approximator, []).append(point)
+    return {
+        a: min(group, key=lambda p: selection_key(p.delay_robust, p.inv_b_ratio, p.score))
+        for a, group in groups.items()
+    }
 
 
 def write_table(path: str | Path, points: Iterable[TuningPoint]) -> Path:

@@ -250,7 +250,7 @@ class MTNController:
         self._adapt = h * est.gain
         self._adapt_s = h * est.gain * est.beta_s
         self._least_squares = est.law == "least_squares"
-        self._w1_min = est.inv_b_min * sig[n] / p.scaling.u_scale
+        self._w1_min = est.inv_b_min * self._u_scale_inv_b()
         self._ridge_eye = est.ridge * np.eye(2 * self.structure.terms)
         self._w_norm_max = est.w_norm_max
         self._k = p.control.k

@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mtn_fmu.metrics import TrackingMetrics, tracking_metrics
 from mtn_fmu.reference import Reference
+from mtn_fmu.simulation import SignalResult
 
 __all__ = [
     "CosimulationError",
@@ -50,25 +50,11 @@ class CosimulationError(RuntimeError):
 
 
 @dataclass(frozen=True)
-class CosimulationResult:
-    """Recorded signals at every communication point (a structured array) and the FMU log."""
+class CosimulationResult(SignalResult):
+    """Recorded signals at every communication point (a structured array) and the FMU log;
+    ``output_column`` is the first plant-to-controller signal."""
 
-    data: NDArray[np.void]
-    step_size: float
     log: tuple[str, ...] = ()
-    reference_column: str = "y_ref"
-    output_column: str = "y"
-
-    def __getitem__(self, name: str) -> NDArray[np.float64]:
-        return self.data[name]
-
-    @property
-    def time(self) -> NDArray[np.float64]:
-        return self.data["time"]
-
-    def metrics(self) -> TrackingMetrics:
-        """RMSE, MAE, MAPE of the plant output against the raw reference."""
-        return tracking_metrics(self.data[self.output_column], self.data[self.reference_column])
 
     def write_csv(self, path: str | Path) -> Path:
         """Write the result with FMPy's ``write_csv``."""
@@ -397,7 +383,11 @@ def cosimulate(
                 list(log),
             ) from exc
         return CosimulationResult(
-            _structured(columns, rows), h, tuple(log), reference_input, columns[2]
+            _structured(columns, rows),
+            h,
+            reference_column=reference_input,
+            output_column=columns[2],
+            log=tuple(log),
         )
     finally:
         for fmu in (ctrl, plant):

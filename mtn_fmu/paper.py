@@ -199,17 +199,17 @@ def selection_key(delay_robust: bool, inv_b_ratio: float, score: float) -> tuple
     return (not delay_robust, not identifies(inv_b_ratio), score)
 
 
-def _chosen(structure: ControllerStructure, law: str, gain: float, ell: float) -> Tuning:
-    changes = (("estimator.law", law), ("estimator.gain", gain), ("estimator.ell", ell))
+def _chosen(structure: ControllerStructure, gain: float, ell: float) -> Tuning:
+    """A point of the grid: every chosen point has the least-squares law."""
+    changes = (("estimator.law", "least_squares"), ("estimator.gain", gain), ("estimator.ell", ell))
     return Tuning(structure, (*COMPARISON_SETTINGS, *changes))
 
 
 #: The chosen point of :data:`TUNING_GRID` for each method (``examples/tune_paper.py``; the
 #: whole search is ``examples/reference/tuning.csv``, and a test checks that these are its
 #: choices). All three pass :data:`DELAY_CHECK`; only the MTN's identifies ``1/B_n``.
-_LEAST_SQUARES = "least_squares"
 PAPER_TUNING: dict[str, Tuning] = {
-    "mtn": _chosen(ControllerStructure(approximator="mtn", t=1), _LEAST_SQUARES, 0.01, 0.01),
-    "bpnn": _chosen(ControllerStructure(approximator="bpnn", hidden=20), _LEAST_SQUARES, 0.01, 1.0),
-    "rbf": _chosen(ControllerStructure(approximator="rbf", centres=2), _LEAST_SQUARES, 0.01, 1.0),
+    "mtn": _chosen(ControllerStructure(approximator="mtn", t=1), 0.01, 0.01),
+    "bpnn": _chosen(ControllerStructure(approximator="bpnn", hidden=20), 0.01, 1.0),
+    "rbf": _chosen(ControllerStructure(approximator="rbf", centres=2), 0.01, 1.0),
 }

@@ -20,23 +20,21 @@ from mtn_fmu.metrics import TrackingMetrics, tracking_metrics
 from mtn_fmu.reference import Reference
 from plant_models.base import Plant
 
-__all__ = ["ClosedLoopResult", "simulate_closed_loop"]
+__all__ = ["ClosedLoopResult", "SignalResult", "simulate_closed_loop"]
 
 #: The recorded signals, in the order of the result's columns.
 SIGNALS = ("time", "y_ref", "y", "u", "y_d", "nu", "inv_b_hat", "a_over_b_hat", "w_norm")
 
 
 @dataclass(frozen=True)
-class ClosedLoopResult:
-    """Signals at every communication point ``t_0 .. t_0 + m h`` (``m + 1`` rows).
-
-    ``data`` is a structured array with the fields of ``SIGNALS`` plus ``z_hat[i]`` and
-    ``x[i]`` (the plant state).
-    """
+class SignalResult:
+    """Signals at every communication point ``t_0 .. t_0 + m h`` (``m + 1`` rows) as a
+    structured array, and the metrics of ``output_column`` against ``reference_column``."""
 
     data: NDArray[np.void]
     step_size: float
-    metadata: dict[str, object] = field(default_factory=dict)
+    reference_column: str = "y_ref"
+    output_column: str = "y"
 
     def __getitem__(self, name: str) -> NDArray[np.float64]:
         return self.data[name]
@@ -46,8 +44,16 @@ class ClosedLoopResult:
         return self.data["time"]
 
     def metrics(self) -> TrackingMetrics:
-        """RMSE, MAE, MAPE of ``y`` against the raw ``y_ref`` at every communication point."""
-        return tracking_metrics(self.data["y"], self.data["y_ref"])
+        """RMSE, MAE, MAPE of the output against the raw reference at every point."""
+        return tracking_metrics(self.data[self.output_column], self.data[self.reference_column])
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult(SignalResult):
+    """The pure-Python loop's signals: the fields of ``SIGNALS`` plus ``z_hat[i]`` and
+    ``x[i]`` (the plant state)."""
+
+    metadata: dict[str, object] = field(default_factory=dict)
 
 
 def simulate_closed_loop(
@@ -113,4 +119,4 @@ def simulate_closed_loop(
             history.append(y)
     for j, name in enumerate(names):
         data[name] = rows[:, j]
-    return ClosedLoopResult(data, h, {"steps": steps})
+    return ClosedLoopResult(data, h, metadata={"steps": steps})

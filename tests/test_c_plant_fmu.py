@@ -22,14 +22,10 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from fmpy import calloc, free
+from fmi_callbacks import LogRecord, recording_callbacks
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
     fmi2Error,
 )
 from fmpy.model_description import ModelDescription
@@ -118,22 +114,6 @@ def vr(model_description: ModelDescription) -> dict[str, int]:
     return {v.name: v.valueReference for v in model_description.modelVariables}
 
 
-LogRecord = tuple[int, str, str]
-
-
-def _callbacks(records: list[LogRecord]) -> fmi2CallbackFunctions:
-    """FMI callbacks whose logger appends ``(status, category, message)`` to ``records``."""
-
-    def logger(env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
-        records.append((status, category.decode(), message.decode()))
-
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    return callbacks
-
-
 @pytest.fixture
 def make_slave(
     model_description: ModelDescription, unzipdir: str
@@ -149,7 +129,7 @@ def make_slave(
             modelIdentifier=model_description.coSimulation.modelIdentifier,
             instanceName=f"plant{len(made)}",
         )
-        slave.instantiate(callbacks=_callbacks(records), loggingOn=logging_on)
+        slave.instantiate(callbacks=recording_callbacks(records), loggingOn=logging_on)
         made.append(slave)
         return slave, records
 

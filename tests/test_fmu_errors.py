@@ -31,14 +31,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import calloc, extract, free, read_model_description
+from fmi_callbacks import LogRecord, recording_callbacks
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
 )
 
 from mtn_fmu import StepReference
@@ -47,23 +44,10 @@ from mtn_fmu.cosim import CosimulationError, FmuLoadError, cosimulate
 DISCARD, ERROR = 2, 3
 H = 1e-4  # the controller's default sample time and DefaultExperiment step
 
-LogRecord = tuple[int, str, str]  # (status, category, message)
-
 
 # --------------------------------------------------------------------------------------
 # driving one FMU through FMPy
 # --------------------------------------------------------------------------------------
-
-
-def _callbacks(records: list[LogRecord]) -> fmi2CallbackFunctions:
-    def logger(env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
-        records.append((status, category.decode(), message.decode()))
-
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    return callbacks
 
 
 class Driven:
@@ -78,7 +62,7 @@ class Driven:
             modelIdentifier=md.coSimulation.modelIdentifier,
             instanceName=name,
         )
-        self._callbacks = _callbacks(self.records)  # keep the ctypes callback alive
+        self._callbacks = recording_callbacks(self.records)  # keep the ctypes callback alive
         self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
 
     def initialize(self, **parameters: float) -> None:

@@ -42,10 +42,16 @@ import zipfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from xml.dom import minidom
-from xml.etree.ElementTree import Element, SubElement, fromstring, tostring
+from xml.etree.ElementTree import Element, SubElement, fromstring
 
-from controller_fmu.export import LOG_CATEGORIES, FmuSpec, FmuVariable, model_description_xml
+from controller_fmu.export import (
+    LOG_CATEGORIES,
+    FmuSpec,
+    FmuVariable,
+    format_start,
+    model_description_xml,
+    pretty_xml,
+)
 from controller_fmu.variables import controller_spec
 from mtn_fmu.parameters import ControllerStructure
 
@@ -315,16 +321,6 @@ def _generation_tool() -> str:
     return f"mtn-fmu {__version__} (native C99)"
 
 
-def _pretty(root: Element) -> str:
-    for node in root.iter():
-        if node.text is not None and not node.text.strip():
-            node.text = None
-        if node.tail is not None and not node.tail.strip():
-            node.tail = None
-    text = minidom.parseString(tostring(root, encoding="unicode")).toprettyxml(indent="  ")
-    return text.replace('<?xml version="1.0" ?>', '<?xml version="1.0" encoding="UTF-8"?>')
-
-
 def _sources(model: NativeModel, fmi_version: int) -> list[str]:
     return [f"fmi{fmi_version}.c", *_COMMON_SOURCES, "model.c"]
 
@@ -346,16 +342,7 @@ def model_description_fmi2(model: NativeModel, token: str) -> str:
     for name in _sources(model, 2):
         SubElement(files, "File", {"name": name})
     cosim.insert(0, files)
-    return _pretty(root)
-
-
-def _format_start(var: FmuVariable) -> str:
-    if var.type == "Real":
-        x = float(var.start)  # type: ignore[arg-type]
-        return ("INF" if x > 0 else "-INF") if math.isinf(x) else repr(x)
-    if var.type == "Boolean":
-        return "true" if var.start else "false"
-    return str(var.start)
+    return pretty_xml(root)
 
 
 def model_description_fmi3(model: NativeModel, token: str) -> str:
@@ -420,7 +407,7 @@ def model_description_fmi3(model: NativeModel, token: str) -> str:
         if var.unit:
             attrs["unit"] = var.unit
         if var.start is not None and var.type != "String":
-            attrs["start"] = _format_start(var)
+            attrs["start"] = format_start(var)
         node = SubElement(variables, _FMI3_TYPE[var.type], attrs)
         if var.start is not None and var.type == "String":
             SubElement(node, "Start", {"value": str(var.start)})
@@ -437,7 +424,7 @@ def model_description_fmi3(model: NativeModel, token: str) -> str:
         build = SubElement(annotation, "BuildOptions")
         for key, value in spec.build_options.items():
             SubElement(build, "Option", {"name": key, "value": str(value)})
-    return _pretty(root)
+    return pretty_xml(root)
 
 
 def build_description_xml(model: NativeModel) -> str:
@@ -451,7 +438,7 @@ def build_description_xml(model: NativeModel) -> str:
     for name in _sources(model, 3):
         SubElement(files, "SourceFile", {"name": name})
     SubElement(config, "Library", {"name": "m", "description": "the C math library"})
-    return _pretty(root)
+    return pretty_xml(root)
 
 
 # -- compiling and packaging --------------------------------------------------------------------

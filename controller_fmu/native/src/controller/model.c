@@ -708,13 +708,12 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
     w_norm = sqrt(sum);
     {
         /* _project: w1^T eta >= 1/B_max (scaled), the smallest change of w1, along eta */
-        double w1_now = 0.0, eta2 = 0.0;
-        for (i = 0; i < NN; i++) {
-            w1_now += w[i] * eta[i];
-            eta2 += eta[i] * eta[i];
-        }
+        double w1_now = 0.0;
+        for (i = 0; i < NN; i++) w1_now += w[i] * eta[i];
         if (w1_now < d->w1_min) {
-            const double c = (d->w1_min - w1_now) / eta2;
+            double eta2 = 0.0, c;
+            for (i = 0; i < NN; i++) eta2 += eta[i] * eta[i];
+            c = (d->w1_min - w1_now) / eta2;
             for (i = 0; i < NN; i++) w[i] += c * eta[i];
             sum = 0.0;
             for (i = 0; i < 2 * NN; i++) sum += w[i] * w[i];
