@@ -85,7 +85,9 @@ class MTNControllerSlave(Fmi2Slave):
         values = self.values
         y, y_ref = values[self._in[0]], values[self._in[1]]
         ders = tuple(values[i] for i in self._ders) if self._external else None
-        if samples == 1:
+        # a controller that diverged earlier refuses before it changes anything: no roll
+        # back (set_state would clear the mark and leave its non-finite state unmarked)
+        if samples == 1 or ctrl.diverged:
             ctrl.step(y, y_ref, ders)
         else:  # roll back on a failure inside the step, so that nothing is lost
             saved = ctrl.get_state()

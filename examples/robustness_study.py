@@ -4,8 +4,8 @@ For every approximator asked for, one controller FMU is built
 (``build_all(dir, ControllerStructure(approximator=a))``) and the Monte Carlo study of
 ``scenarios/sweeps/plant_robustness.toml`` (plant constants within +-20 %, measurement
 noise with a seed per run) is run with it through :func:`mtn_fmu.sweep.run_sweep`; a table
-compares the approximators. An approximator that :class:`~mtn_fmu.ControllerStructure`
-rejects (not implemented in this version) is skipped with a note.
+compares the approximators. Every approximator runs in the Python FMU (the native FMU
+implements the MTN only), so that the three differ in nothing else.
 
 Run: ``python -m examples.robustness_study [--approximators mtn rbf bpnn] [--runs 8
 --stop-time 1]``; results in ``out/robustness/<approximator>/``. Each approximator's sweep
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from controller_fmu.build import build_all
-from mtn_fmu.parameters import ControllerStructure
+from mtn_fmu.parameters import APPROXIMATORS, ControllerStructure
 from mtn_fmu.scenario import load_scenario
 from mtn_fmu.sweep import SweepResult, run_sweep
 
@@ -45,8 +45,8 @@ def run(
     Parameters
     ----------
     approximators : sequence of str
-        Approximator names for :class:`~mtn_fmu.ControllerStructure`; rejected ones are
-        skipped with a printed note.
+        Approximator names for :class:`~mtn_fmu.ControllerStructure` (``mtn``, ``rbf``,
+        ``bpnn``); an unknown name raises ``ValueError`` before anything runs.
     scenario_file : path
         A scenario file with a ``[sweep]`` table.
     output_dir : path
@@ -64,13 +64,9 @@ def run(
         base = dataclasses.replace(base, sweep=dataclasses.replace(base.sweep, runs=runs))
     if stop_time is not None:
         base = base.with_changes(stop_time=stop_time)
+    structures = {name: ControllerStructure(approximator=name) for name in approximators}
     results: dict[str, SweepResult] = {}
-    for name in approximators:
-        try:
-            structure = ControllerStructure(approximator=name)
-        except ValueError as exc:
-            print(f"skipping approximator {name!r}: {exc}")
-            continue
+    for name, structure in structures.items():
         out = Path(output_dir) / name
         controller, plant = build_all(out / "fmus", structure)
         scenario = base.with_changes(controller_fmu=controller, plant_fmu=plant)
@@ -106,7 +102,7 @@ def comparison_table(results: dict[str, SweepResult]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> dict[str, SweepResult]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--approximators", nargs="+", default=["mtn"])
+    parser.add_argument("--approximators", nargs="+", default=["mtn"], choices=APPROXIMATORS)
     parser.add_argument("--scenario", type=Path, default=STUDY)
     parser.add_argument("--output-dir", type=Path, default=Path("out/robustness"))
     parser.add_argument("--runs", type=int, default=None)

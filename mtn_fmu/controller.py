@@ -403,6 +403,12 @@ class MTNController:
         return self._state[0] * self.h
 
     @property
+    def diverged(self) -> bool:
+        """Whether a sample diverged (every further :meth:`step` refuses until
+        :meth:`reset` or :meth:`set_state`)."""
+        return self._failed
+
+    @property
     def samples(self) -> int:
         """How many samples have been taken."""
         return int(self._state[0])
@@ -728,7 +734,14 @@ class MTNController:
         self._state[: self._scalar_end] = head
 
     def _check_divergence(self, u: float, w_norm: float, head: list[float]) -> None:
-        if not (math.isfinite(u) and w_norm <= self._w_norm_max and math.isfinite(sum(head))):
+        # the whole state, not only the scalars: a block that overflows after u was formed
+        # (the prefilter's next x_ref, the law's next Q) would otherwise leave a state that
+        # is neither finite nor marked diverged (found by the native FMU's fuzzer)
+        if not (
+            math.isfinite(u)
+            and w_norm <= self._w_norm_max
+            and math.isfinite(float(self._state.sum()))
+        ):
             self._failed = True
             raise ControllerDivergedError(
                 f"controller diverged at t={(head[0] - 1) * self.h:.6g} s: u={u!r}, |W|={w_norm!r}"

@@ -173,6 +173,27 @@ def test_non_finite_input_is_discarded_and_the_state_is_untouched(controller, na
     assert all(math.isfinite(v) for v in d.get(CTRL_OUT))
 
 
+def test_a_diverged_controller_stays_diverged_through_a_multi_sample_step(controller):
+    """A diverged controller refuses every step, a multi-sample one too, without a roll
+    back that would clear its mark (the native FMU's fuzzer found that case), and its saved
+    state loads and is still refused."""
+    d = controller()
+    d.initialize(**{"estimator.w_norm_max": 1e-12})  # the prior alone is beyond it
+    d.set(y=0.0, y_ref=1.0)
+    with pytest.raises(FMICallException) as exc:
+        d.step(0.0, H)
+    _assert_discarded(exc, d, "controller diverged at t=0 s")
+    for h in (4 * H, H, 4 * H):
+        with pytest.raises(FMICallException) as exc:
+            d.step(0.0, h)
+        _assert_discarded(exc, d, "controller diverged earlier")
+    state = d.slave.deSerializeFMUstate(d.slave.serializeFMUstate(d.slave.getFMUstate()))
+    d.slave.setFMUstate(state)
+    with pytest.raises(FMICallException) as exc:
+        d.step(0.0, 4 * H)
+    _assert_discarded(exc, d, "controller diverged")
+
+
 def test_non_finite_input_without_logging_is_still_a_discard(controller):
     d = controller(logging_on=False)
     d.initialize()

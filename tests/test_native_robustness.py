@@ -349,9 +349,10 @@ def test_fuzz_regressions_are_committed():
     assert names["controller-fmi2"] == [
         "corrupt-state-index-out-of-bounds",
         "corrupt-state-segv",
+        "diverged-state-roundtrip",
         "huge-step-hang",
     ]
-    assert names["controller-fmi3"] == ["int32-null-values"]
+    assert names["controller-fmi3"] == ["diverged-state-roundtrip", "int32-null-values"]
     assert names["plant-fmi3"] == ["int32-null-values"]
 
 

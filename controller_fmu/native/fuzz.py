@@ -404,8 +404,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         run = run_fuzzer(exe, args.seconds, folder / "corpus", folder, [CORPUS_DIR / target])
         ok = run.clean and again.returncode == 0
         print(
-            f"{target}: {run.runs} inputs in {args.seconds:g} s, "
-            f"{len(regression_inputs(target))} regression inputs replayed, "
+            f"{target}: {run.runs} inputs "
+            + (f"in {args.seconds:g} s, " if run.clean else "before the finding, ")
+            + f"{len(regression_inputs(target))} regression inputs replayed, "
             + ("clean" if ok else f"FAILED ({len(run.crashes)} crashing inputs in {folder})")
         )
         if not ok:

@@ -858,9 +858,10 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
     out->w_norm = w_norm;
     out->saturated = saturated;
 
-    /* _check_divergence */
+    /* _check_divergence: the whole state, as the Python core (a block that overflows after
+       u was formed would otherwise be neither finite nor marked diverged) */
     sum = 0.0;
-    for (i = 0; i < lay->scalar_end; i++) sum += head[i];
+    for (i = 0; i < lay->size; i++) sum += st[i];
     if (!(isfinite(u_raw) && w_norm <= d->w_norm_max && isfinite(sum))) {
         m->failed = 1;
         fmu_repr(u_raw, t1, sizeof(t1));
@@ -953,7 +954,9 @@ FmuStatus model_do_step(ModelData *m, FmuValues *values, double t, double h, cha
         return FMU_DISCARD;
     }
     for (i = 0; i < N; i++) ders[i] = values->real[VR_Y_REF_DER_FIRST + i];
-    if (samples == 1.0) {
+    /* a controller that diverged earlier refuses before it changes anything: no roll back
+       (it would clear the mark and leave a non-finite state unmarked; found by fuzzing) */
+    if (samples == 1.0 || m->failed) {
         status = ctrl_step(m, y, y_ref, ders, &out, message, size);
     } else { /* roll back on a failure inside the step, so that nothing is lost */
         memcpy(m->saved, m->state, sizeof(double) * (size_t)m->lay.size);
