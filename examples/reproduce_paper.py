@@ -10,10 +10,12 @@ approximator, one hydraulic plant FMU, two scenarios from :mod:`mtn_fmu.paper`),
 * ``runs/<scenario>_<approximator>.csv``: every run, decimated to every 100th point.
 
 Tuning effort, the same for all three: each method runs with its best point of the same
-24-point search (:data:`mtn_fmu.paper.TUNING_GRID`, ``examples/tune_paper.py``), over the
-shared :data:`mtn_fmu.paper.COMPARISON_SETTINGS`; the chosen setups are
-:data:`mtn_fmu.paper.PAPER_TUNING`. Run with
-``python examples/reproduce_paper.py [--output-dir out/paper]``.
+12-point search (:data:`mtn_fmu.paper.TUNING_GRID`, ``examples/tune_paper.py``: the shared
+settings times the method's own hyperparameters), from the same starting point
+(:data:`mtn_fmu.paper.COMPARISON_SETTINGS`: no prior model of ``A_n/B_n``, half the true
+``1/B_n``); the chosen setups are :data:`mtn_fmu.paper.PAPER_TUNING`. ``--setups defaults``
+runs the package defaults instead, whose prior is the plant's exact model. Run with
+``python -m examples.reproduce_paper [--output-dir out/paper] [--setups defaults]``.
 """
 
 from __future__ import annotations
@@ -21,13 +23,17 @@ from __future__ import annotations
 import argparse
 import csv
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
 from controller_fmu.build import build_controller_fmu, build_plant_fmu
+from controller_fmu.variables import parameter_values
 from mtn_fmu.cosim import CosimulationResult, cosimulate
 from mtn_fmu.metrics import TrackingMetrics
 from mtn_fmu.paper import APPROXIMATORS, PAPER_TABLES, PAPER_TUNING, SCENARIOS, Scenario, Tuning
+from mtn_fmu.parameters import ControllerStructure
 from plant_models import HydraulicParameters
 
 #: Every how many communication points the run CSVs keep a row.
@@ -44,12 +50,19 @@ class PaperReproduction:
     runs: dict[tuple[str, str], CosimulationResult]
 
 
-def build_fmus(fmu_dir: Path, approximators: Sequence[str]) -> tuple[dict[str, Path], Path]:
-    """One controller FMU per approximator, with the structure of its
-    :data:`PAPER_TUNING` (each in its own folder), and the plant FMU."""
-    controllers = {
-        a: build_controller_fmu(fmu_dir / a, PAPER_TUNING[a].structure) for a in approximators
-    }
+#: The package defaults for each method (its default structure, no changes): with the
+#: defaults' prior model, the comparison's control (``--setups defaults``).
+DEFAULT_SETUPS: dict[str, Tuning] = {
+    a: Tuning(ControllerStructure(approximator=a)) for a in APPROXIMATORS
+}
+
+
+def build_fmus(
+    fmu_dir: Path, approximators: Sequence[str], setups: Mapping[str, Tuning] = PAPER_TUNING
+) -> tuple[dict[str, Path], Path]:
+    """One controller FMU per approximator, with the structure of its setup (each in its
+    own folder), and the plant FMU."""
+    controllers = {a: build_controller_fmu(fmu_dir / a, setups[a].structure) for a in approximators}
     return controllers, build_plant_fmu(fmu_dir / "plant")
 
 
@@ -68,9 +81,24 @@ def run_scenario(
         scenario.reference,
         stop_time or scenario.stop_time,
         scenario.step_size,
-        controller_parameters=tuning.values if tuning is not None else None,
+        controller_parameters=(
+            parameter_values(tuning.parameters(), tuning.structure, changed=True)
+            if tuning is not None
+            else None
+        ),
         record_controller=RECORDED,
     )
+
+
+def _stop(name: str, stop_times: Mapping[str, float] | None) -> float:
+    return (stop_times or {}).get(name, SCENARIOS[name].stop_time)
+
+
+def _run_task(
+    task: tuple[Path, Path, Scenario, float, Tuning],
+) -> CosimulationResult:
+    controller, plant, scenario, stop, tuning = task
+    return run_scenario(controller, plant, scenario, stop, tuning)
 
 
 def write_table(
@@ -171,39 +199,47 @@ def run(
     approximators: Sequence[str] = tuple(APPROXIMATORS),
     stop_times: Mapping[str, float] | None = None,
     show_plot: bool = False,
+    setups: Mapping[str, Tuning] = PAPER_TUNING,
+    workers: int = 2,
 ) -> PaperReproduction:
     """Build the FMUs, run the six co-simulations, write the tables and figures.
 
-    ``stop_times`` shortens scenarios (for quick checks); the paper's horizons otherwise.
+    ``setups`` are the methods' setups: :data:`PAPER_TUNING` (the search's choices, from
+    the comparison's starting point) or :data:`DEFAULT_SETUPS` (the package defaults, with
+    their prior model). ``stop_times`` shortens scenarios (for quick checks); the paper's
+    horizons otherwise. The six co-simulations run in ``workers`` processes (1: in this
+    one).
     ``show_plot`` is accepted for the examples' common signature; figures are always
     written as PNG files.
     """
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    controllers, plant = build_fmus(out / "fmus", approximators)
+    controllers, plant = build_fmus(out / "fmus", approximators, setups)
     metrics: dict[str, dict[str, TrackingMetrics]] = {}
     files: dict[str, Path] = {}
-    runs: dict[tuple[str, str], CosimulationResult] = {}
-    for scenario in SCENARIOS.values():
-        stop = (stop_times or {}).get(scenario.name, scenario.stop_time)
-        per_method = {
-            a: run_scenario(controllers[a], plant, scenario, stop, PAPER_TUNING[a])
-            for a in approximators
-        }
+    keys = [(name, a) for name in SCENARIOS for a in approximators]
+    tasks = [
+        (controllers[a], plant, SCENARIOS[name], _stop(name, stop_times), setups[a])
+        for name, a in keys
+    ]
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    # the six runs are independent: each in a process of its own (FMPy loads each FMU there)
+    with ProcessPoolExecutor(workers) if workers > 1 else nullcontext() as pool:
+        results = list((pool.map if pool is not None else map)(_run_task, tasks))
+    runs = dict(zip(keys, results, strict=True))
+    for name, scenario in SCENARIOS.items():
+        stop = _stop(name, stop_times)
+        per_method = {a: runs[name, a] for a in approximators}
         for a, result in per_method.items():
-            runs[scenario.name, a] = result
-            files[f"run_{scenario.name}_{a}"] = write_run_csv(
-                out / "runs" / f"{scenario.name}_{a}.csv", result
-            )
-        metrics[scenario.name] = {a: r.metrics() for a, r in per_method.items()}
-        for path in write_table(
-            out / f"table{scenario.table}", scenario, metrics[scenario.name], stop
-        ):
+            files[f"run_{name}_{a}"] = write_run_csv(out / "runs" / f"{name}_{a}.csv", result)
+        metrics[name] = {a: r.metrics() for a, r in per_method.items()}
+        for path in write_table(out / f"table{scenario.table}", scenario, metrics[name], stop):
             files[path.name] = path
         files[f"figure{scenario.figure}"] = _plot_outputs(
             out / f"figure{scenario.figure}.png", scenario, per_method
         )
-        if scenario.name == "tracking":
+        if name == "tracking":
             files["inv_b_hat"] = _plot_inv_b(out / "inv_b_hat.png", per_method)
     return PaperReproduction(metrics, files, runs)
 
@@ -211,8 +247,17 @@ def run(
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output-dir", type=Path, default=Path("out/paper"))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--setups",
+        choices=("searched", "defaults"),
+        default="searched",
+        help="the search's choices from the comparison's starting point (default), or the "
+        "package defaults with their prior model",
+    )
     args = parser.parse_args(argv)
-    result = run(args.output_dir)
+    setups = PAPER_TUNING if args.setups == "searched" else DEFAULT_SETUPS
+    result = run(args.output_dir, setups=setups, workers=args.workers)
     for name in ("table1.md", "table2.md"):
         print(result.files[name].read_text("utf-8"))
     true = 1.0 / HydraulicParameters().f23

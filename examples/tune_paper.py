@@ -1,21 +1,24 @@
 """The equal-effort tuning search behind the paper's comparison (``mtn_fmu.paper``).
 
-Every method (MTN, RBF, BPNN) gets the same search: the 24 points of
-:data:`mtn_fmu.paper.TUNING_GRID` (identification law, adaptation rate, forgetting rate,
-and two sizes of its own approximator), on top of the shared
-:data:`~mtn_fmu.paper.COMPARISON_SETTINGS`. Each point runs both of the paper's scenarios
-in the pure-Python loop, which the FMU co-simulation reproduces bit for bit
-(``tests/test_fmu.py``), and is scored by :func:`mtn_fmu.paper.comparison_score`. A point
-whose loop diverges scores ``inf``; a point the parameter checks refuse is listed as
-``invalid``. Each converged point is also run with one extra sample of loop delay
-(:data:`mtn_fmu.paper.DELAY_CHECK`). The ranking, the same for every method, is
-:func:`mtn_fmu.paper.selection_key`: robust to that delay first, then identifying
-``1/B_n`` within 5 % at the end of the tracking run, then the lower score. The first of
-each method is :data:`mtn_fmu.paper.PAPER_TUNING`.
+Every method (MTN, RBF, BPNN) gets the same search from the same starting point
+(:data:`mtn_fmu.paper.COMPARISON_SETTINGS`: no prior model of ``A_n/B_n``, half the true
+``1/B_n``): the 12 points of :data:`mtn_fmu.paper.TUNING_GRID`, the shared settings (the
+prefilter pole, 300 or 400 rad/s, and two or three filter stages) times three points of the
+method's own hyperparameters (its default and two changes that move each of them). Each
+point runs both of the paper's scenarios in the pure-Python loop, which the FMU
+co-simulation reproduces (``tests/test_paper_regression.py``), and is scored by
+:func:`mtn_fmu.paper.comparison_score`. A point whose loop diverges scores ``inf``; a point
+the parameter checks refuse is listed as ``invalid``. Each converged point is also run with
+one extra sample of loop delay (:data:`mtn_fmu.paper.DELAY_CHECK`). The ranking, the same
+for every method, is :func:`mtn_fmu.paper.selection_key`: robust to that delay first, then
+identifying ``1/B_n`` within 5 % at the end of the tracking run, then the lower score. The
+first of each method is :data:`mtn_fmu.paper.CHOSEN_POINTS`.
 ``examples/reference/tuning.csv`` is the committed table of the whole search.
 
-Run with ``python examples/tune_paper.py [--workers 2] [--output tuning.csv]`` (about
-10 minutes on two cores).
+Run with ``python -m examples.tune_paper [--workers 2] [--output out/tuning.csv]`` (about
+35 minutes on two cores: the RBF and BPNN points take twice the MTN's), or
+``python -m examples.tune_paper --table examples/reference/tuning.csv`` to print the
+summary of the committed search without running it.
 """
 
 from __future__ import annotations
@@ -35,28 +38,30 @@ from mtn_fmu.errors import ControllerDivergedError, NonFiniteInputError
 from mtn_fmu.metrics import TrackingMetrics
 from mtn_fmu.paper import (
     APPROXIMATORS,
-    COMPARISON_SETTINGS,
     DELAY_CHECK,
     SCENARIOS,
     TUNING_GRID,
+    ParameterValue,
     Scenario,
     Tuning,
     comparison_score,
+    identifies,
     selection_key,
 )
 from mtn_fmu.parameters import ControllerStructure, MTNParameters
 from mtn_fmu.simulation import simulate_closed_loop
 from plant_models import HydraulicParameters, HydraulicServo
 
-Changes = tuple[tuple[str, float | int | str], ...]
-_SIZE_FIELD = {a: field for a, (field, _) in TUNING_GRID.size.items()}
+Changes = tuple[tuple[str, ParameterValue], ...]
 _METRICS = ("rmse", "mae", "mape")
+#: Every own axis of every method, in order (a row leaves the other methods' blank).
+OWN_AXES = tuple(dict.fromkeys(n for a in APPROXIMATORS for n in TUNING_GRID.own_axes(a)))
 
 #: The columns of the search table, in order: derived from the grid and the scenarios.
 COLUMNS = (
     "approximator",
-    "size",
-    *(name for name, _ in TUNING_GRID.common),
+    *OWN_AXES,
+    *(name for name, _ in TUNING_GRID.shared),
     "status",
     *(f"{scenario}_{m}" for scenario in SCENARIOS for m in _METRICS),
     "inv_b_ratio",
@@ -65,8 +70,20 @@ COLUMNS = (
 )
 
 
-def _cell(value: float | int | str) -> str:
+def _cell(value: ParameterValue) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _own_cells(structure: ControllerStructure, changes: Changes) -> dict[str, str]:
+    """The own axes of the point's method, as the table writes them."""
+    a = structure.approximator
+    given = dict(changes)
+    values = {
+        name: getattr(structure, name) if "." not in name else given.get(name)
+        for name in TUNING_GRID.own_axes(a)
+    }
+    defaults = TUNING_GRID.own_values(a, ())
+    return {n: _cell(defaults[n] if v is None else v) for n, v in values.items()}
 
 
 @dataclass(frozen=True)
@@ -84,9 +101,10 @@ class TuningPoint:
 
     def row(self) -> dict[str, str]:
         values = dict(self.changes)
-        size = getattr(self.structure, _SIZE_FIELD[self.structure.approximator])
-        row = {"approximator": self.structure.approximator, "size": str(size)}
-        row.update({name: _cell(values[name]) for name, _ in TUNING_GRID.common})
+        row = dict.fromkeys(COLUMNS, "")
+        row["approximator"] = self.structure.approximator
+        row.update(_own_cells(self.structure, self.changes))
+        row.update({name: _cell(values[name]) for name, _ in TUNING_GRID.shared})
         row["status"] = self.status
         for scenario in SCENARIOS:
             got = self.metrics.get(scenario, (math.nan,) * 3)
@@ -99,14 +117,17 @@ class TuningPoint:
 
 
 def point_from_row(row: Mapping[str, str]) -> TuningPoint:
-    """The :class:`TuningPoint` of a row of :func:`write_table` (without its message)."""
+    """The :class:`TuningPoint` of a row of :func:`write_table` (without its message): the
+    grid point whose own and shared values the row gives."""
     a = row["approximator"]
-    structure = ControllerStructure(approximator=a, **{_SIZE_FIELD[a]: int(row["size"])})
-    # each value back to the type of the grid's values of its axis
-    changes = (
-        *COMPARISON_SETTINGS,
-        *((name, type(values[0])(row[name])) for name, values in TUNING_GRID.common),
-    )
+    wanted = {name: row[name] for name in (*TUNING_GRID.own_axes(a), *dict(TUNING_GRID.shared))}
+    for structure, changes in TUNING_GRID.points(a):
+        cells = _own_cells(structure, changes)
+        cells.update({name: _cell(dict(changes)[name]) for name, _ in TUNING_GRID.shared})
+        if cells == wanted:
+            break
+    else:
+        raise ValueError(f"no point of the grid has {wanted}")
     metrics = {
         name: tuple(float(row[f"{name}_{m}"]) for m in _METRICS)
         for name in SCENARIOS
@@ -209,10 +230,11 @@ def search(
 def _report(on: bool, i: int, total: int, point: TuningPoint, start: float) -> None:
     if on:
         row = point.row()
-        axes = " ".join(f"{name}={row[name]}" for name, _ in TUNING_GRID.common)
+        names = (*TUNING_GRID.own_axes(point.structure.approximator), *dict(TUNING_GRID.shared))
+        axes = " ".join(f"{name}={row[name]}" for name in names)
         print(
             f"[{i}/{total}, {time.perf_counter() - start:.0f} s] {row['approximator']} "
-            f"size={row['size']} {axes}: {point.status} score={row['score']}",
+            f"{axes}: {point.status} score={row['score']}",
             flush=True,
         )
 
@@ -248,17 +270,64 @@ def read_table(path: str | Path) -> list[TuningPoint]:
         return [point_from_row(row) for row in csv.DictReader(f)]
 
 
+def _own_label(point: TuningPoint) -> str:
+    cells = _own_cells(point.structure, point.changes)
+    return ", ".join(f"{name.rpartition('.')[2]} = {cells[name]}" for name in cells)
+
+
+def summary_table(points: Sequence[TuningPoint]) -> str:
+    """Markdown: per method, how its points fared and what the rule chose (the README's
+    table of the search)."""
+    chosen = best(points)
+    shared = [name for name, _ in TUNING_GRID.shared]
+    lines = [
+        "| method | points: converged / robust to the delay / identify 1/B_n | best score "
+        "| chosen: own | chosen: " + ", ".join(shared) + " | chosen: score | chosen: "
+        "`inv_b_hat` / `1/B_n` at 20 s |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for a, label in APPROXIMATORS.items():
+        mine = [p for p in points if p.structure.approximator == a]
+        ok = [p for p in mine if p.status == "ok"]
+        robust = [p for p in ok if p.delay_robust]
+        ident = [p for p in robust if identifies(p.inv_b_ratio)]
+        if a not in chosen:
+            lines.append(f"| {label} | {len(mine)}: 0 / 0 / 0 | - | - | - | - | - |")
+            continue
+        c = chosen[a]
+        values = dict(c.changes)
+        lines.append(
+            f"| {label} | {len(mine)}: {len(ok)} / {len(robust)} / {len(ident)} "
+            f"| {min(p.score for p in ok):.5f} | {_own_label(c)} "
+            f"| {', '.join(_cell(values[n]) for n in shared)} | {c.score:.5f} "
+            f"| {c.inv_b_ratio:.3f} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--output", type=Path, default=Path("out/tuning.csv"))
     parser.add_argument("--approximator", action="append", choices=tuple(APPROXIMATORS))
+    parser.add_argument(
+        "--table",
+        type=Path,
+        help="summarise a table written before (e.g. examples/reference/tuning.csv) "
+        "instead of searching",
+    )
     args = parser.parse_args(argv)
-    points = search(args.approximator or tuple(APPROXIMATORS), args.workers, progress=True)
-    write_table(args.output, points)
+    if args.table is not None:
+        points = read_table(args.table)
+    else:
+        points = search(args.approximator or tuple(APPROXIMATORS), args.workers, progress=True)
+        write_table(args.output, points)
+    print(summary_table(points))
     for a, point in best(points).items():
-        print(f"best {APPROXIMATORS[a]}: {point.row()}")
-    print(f"written to {args.output}")
+        index = list(TUNING_GRID.points(a)).index((point.structure, point.changes))
+        print(f"chosen {APPROXIMATORS[a]}: grid point {index} ({_own_label(point)})")
+    if args.table is None:
+        print(f"written to {args.output}")
 
 
 if __name__ == "__main__":

@@ -18,11 +18,17 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 from mtn_fmu.metrics import TrackingMetrics
-from mtn_fmu.parameters import ControllerStructure, MTNParameters
+from mtn_fmu.parameters import (
+    HYDRAULIC_INV_B,
+    ControllerStructure,
+    MTNParameters,
+    iter_parameters,
+)
 from mtn_fmu.reference import Reference, SineReference, StepReference
 
 __all__ = [
     "APPROXIMATORS",
+    "CHOSEN_POINTS",
     "COMPARISON_SETTINGS",
     "DELAY_CHECK",
     "IDENTIFICATION_TOLERANCE",
@@ -30,15 +36,17 @@ __all__ = [
     "PAPER_TUNING",
     "SCENARIOS",
     "TUNING_GRID",
+    "OwnPoint",
     "Scenario",
     "Tuning",
     "TuningGrid",
     "comparison_score",
+    "grid_tuning",
     "identifies",
     "selection_key",
 ]
 
-ParameterValue = float | int | str
+ParameterValue = float | int | str | tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -111,14 +119,16 @@ class Tuning:
         return ", ".join(parts)
 
 
-#: Set for all three methods alike before the search (README, "The paper's comparison"):
-#: a third filter stage, which cuts the steady-state equation error of the regression (19)
-#: from sample-rate chatter, and the prefilter pole: the largest multiple of 5 rad/s at
-#: which the package defaults still survive one extra sample of loop delay (see
-#: :data:`DELAY_CHECK`; at 410 rad/s they diverge within 30 ms).
+#: The comparison's starting point, the same for all three methods: the package defaults
+#: with the prior model taken away, so that the approximators have something to identify.
+#: With the defaults' prior (the paper plant's exact chain form) every approximator learns
+#: a residual of zero and the three track within 2e-4 of each other (README, "Reproducing
+#: the paper"); here ``A_n/B_n`` starts from nothing, as in the paper, and ``1/B_n`` from
+#: half its true value (the sign and the order of magnitude of ``B_n``, which the control law
+#: needs from the start).
 COMPARISON_SETTINGS: tuple[tuple[str, ParameterValue], ...] = (
-    ("reference.bandwidth", 405.0),
-    ("filter.order", 3),
+    ("estimator.a_over_b_init", (0.0, 0.0, 0.0)),
+    ("estimator.inv_b_init", 0.5 * HYDRAULIC_INV_B),
 )
 
 #: The robustness check of every grid point: each scenario's first ``DELAY_CHECK`` seconds
@@ -126,42 +136,88 @@ COMPARISON_SETTINGS: tuple[tuple[str, ParameterValue], ...] = (
 #: FMPy's SSP simulation adds. A tuning that fails it works with a sequential master only.
 DELAY_CHECK = 0.5
 
+#: One point of a method's own hyperparameters: structure fields by their name (``t``,
+#: ``centres``, ``hidden``), parameters by their dotted name; what it leaves out is the
+#: default.
+OwnPoint = tuple[tuple[str, ParameterValue], ...]
+
 
 @dataclass(frozen=True)
 class TuningGrid:
-    """The same search for every method: the common axes times one size axis of its own."""
+    """The same search for every method: the shared axes times as many points of the
+    method's own hyperparameters for every method."""
 
-    common: tuple[tuple[str, tuple[ParameterValue, ...]], ...]
-    size: Mapping[str, tuple[str, tuple[int, ...]]] = field(default_factory=dict)
+    shared: tuple[tuple[str, tuple[ParameterValue, ...]], ...]
+    own: Mapping[str, tuple[OwnPoint, ...]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        sizes = {len(points) for points in self.own.values()}
+        if len(sizes) > 1:
+            raise ValueError(f"every method needs as many own points, got {sizes}")
+
+    def own_axes(self, approximator: str) -> tuple[str, ...]:
+        """The names that the own points of ``approximator`` change, in order of appearance."""
+        names: dict[str, None] = {}
+        for own in self.own[approximator]:
+            names.update(dict.fromkeys(name for name, _ in own))
+        return tuple(names)
+
+    def own_values(self, approximator: str, own: OwnPoint) -> dict[str, ParameterValue]:
+        """Every own axis of ``approximator`` at ``own``: its value, or the default."""
+        structure = ControllerStructure(approximator=approximator)
+        defaults = {name: value for name, value, _ in iter_parameters(MTNParameters())}
+        given = dict(own)
+        return {
+            name: given[name]
+            if name in given
+            else (defaults[name] if "." in name else getattr(structure, name))
+            for name in self.own_axes(approximator)
+        }
 
     def points(
         self, approximator: str
     ) -> Iterator[tuple[ControllerStructure, tuple[tuple[str, ParameterValue], ...]]]:
-        """``(structure, changes)`` of every grid point of ``approximator``, in grid order;
-        an invalid combination raises when a :class:`Tuning` is made of it."""
-        size_field, sizes = self.size[approximator]
-        names = [name for name, _ in self.common]
-        for size in sizes:
-            structure = ControllerStructure(approximator=approximator, **{size_field: size})
-            for combo in itertools.product(*(values for _, values in self.common)):
-                yield structure, (*COMPARISON_SETTINGS, *zip(names, combo, strict=True))
+        """``(structure, changes)`` of every grid point of ``approximator``, in grid order
+        (own points outer, shared axes inner); an invalid combination raises when a
+        :class:`Tuning` is made of it."""
+        names = [name for name, _ in self.shared]
+        for own in self.own[approximator]:
+            fields = {name: value for name, value in own if "." not in name}
+            structure = ControllerStructure(approximator=approximator, **fields)  # type: ignore[arg-type]
+            dotted = tuple((name, value) for name, value in own if "." in name)
+            for combo in itertools.product(*(values for _, values in self.shared)):
+                yield structure, (*COMPARISON_SETTINGS, *zip(names, combo, strict=True), *dotted)
 
     def count(self, approximator: str) -> int:
-        total = len(self.size[approximator][1])
-        for _, values in self.common:
+        total = len(self.own[approximator])
+        for _, values in self.shared:
             total *= len(values)
         return total
 
 
-#: 24 points per method: identification law, adaptation rate Gamma, forgetting rate, and
-#: the approximator's size (MTN degree t, RBF centres per input, BPNN hidden neurons).
+#: 12 points per method: the shared settings that shape every method's loop (the prefilter
+#: pole and the filter stages of (16)-(18)) times three points of the method's own
+#: hyperparameters: its default and two changes that together move each of its own
+#: hyperparameters once (MTN: the degree t; RBF: centres, width, span; BPNN: hidden neurons,
+#: back-propagation rate, initial weights and their seed).
 TUNING_GRID = TuningGrid(
-    common=(
-        ("estimator.law", ("gradient", "least_squares")),
-        ("estimator.gain", (0.01, 0.1, 1.0)),
-        ("estimator.ell", (1.0, 0.01)),
+    shared=(
+        ("reference.bandwidth", (300.0, 400.0)),
+        ("filter.order", (2, 3)),
     ),
-    size={"mtn": ("t", (1, 3)), "rbf": ("centres", (2, 3)), "bpnn": ("hidden", (10, 20))},
+    own={
+        "mtn": ((), (("t", 2),), (("t", 3),)),
+        "rbf": (
+            (),
+            (("centres", 2),),
+            (("approximator.rbf_width", 2.0), ("approximator.rbf_span", 3.0)),
+        ),
+        "bpnn": (
+            (),
+            (("hidden", 10), ("approximator.bp_rate", 0.1)),
+            (("approximator.bp_init", 1.0), ("approximator.bp_seed", 1)),
+        ),
+    },
 )
 
 
@@ -199,17 +255,17 @@ def selection_key(delay_robust: bool, inv_b_ratio: float, score: float) -> tuple
     return (not delay_robust, not identifies(inv_b_ratio), score)
 
 
-def _chosen(structure: ControllerStructure, gain: float, ell: float) -> Tuning:
-    """A point of the grid: every chosen point has the least-squares law."""
-    changes = (("estimator.law", "least_squares"), ("estimator.gain", gain), ("estimator.ell", ell))
-    return Tuning(structure, (*COMPARISON_SETTINGS, *changes))
+def grid_tuning(approximator: str, index: int) -> Tuning:
+    """The :class:`Tuning` of point ``index`` (0-based, grid order) of ``approximator``'s
+    part of :data:`TUNING_GRID`."""
+    structure, changes = next(itertools.islice(TUNING_GRID.points(approximator), index, None))
+    return Tuning(structure, changes)
 
 
-#: The chosen point of :data:`TUNING_GRID` for each method (``examples/tune_paper.py``; the
-#: whole search is ``examples/reference/tuning.csv``, and a test checks that these are its
-#: choices). All three pass :data:`DELAY_CHECK`; only the MTN's identifies ``1/B_n``.
-PAPER_TUNING: dict[str, Tuning] = {
-    "mtn": _chosen(ControllerStructure(approximator="mtn", t=1), 0.01, 0.01),
-    "bpnn": _chosen(ControllerStructure(approximator="bpnn", hidden=20), 0.01, 1.0),
-    "rbf": _chosen(ControllerStructure(approximator="rbf", centres=2), 0.01, 1.0),
-}
+#: The chosen point of :data:`TUNING_GRID` for each method, by its index in grid order
+#: (``examples/tune_paper.py``; the whole search is ``examples/reference/tuning.csv``, and a
+#: test checks that these are its choices).
+CHOSEN_POINTS: dict[str, int] = {"mtn": 0, "bpnn": 11, "rbf": 2}
+
+#: The chosen setups: :func:`grid_tuning` of :data:`CHOSEN_POINTS`.
+PAPER_TUNING: dict[str, Tuning] = {a: grid_tuning(a, i) for a, i in CHOSEN_POINTS.items()}

@@ -1,13 +1,15 @@
 """The paper's comparison through the FMUs, against the committed reference runs.
 
-Runs ``examples/reproduce_paper.run`` once (six co-simulations, the full 10 s and 20 s),
-then checks its artefacts and compares every run with ``examples/reference/*.csv``.
+Runs ``examples/reproduce_paper.run`` once (six co-simulations of the full 10 s and 20 s,
+in two processes), then checks its artefacts, compares every run with
+``examples/reference/*.csv`` and pins what the comparison found.
 
-Tolerance band: results are bit-identical on one machine, but the observer's ``sign`` terms
-make the last bits of different NumPy/SciPy builds grow to about 2e-5 in ``y`` (the final
-step error was 2.45e-5 with one build, 4.44e-5 with another). The band, 5e-4 on ``y`` and
-5 % of ``inv_b_hat``, is 25 times that and still far below what a retuned controller
-changes: ``control.k`` from 2 to 2.2 moves the decimated ``y`` by up to 6.0e-3, to 3 by 2.2e-2.
+Tolerance band: the runs are deterministic (the linear observer has no ``sign`` term), and
+the Python core and the native C controller, two different implementations of the same
+arithmetic, agree to 2.5e-14 in ``y``; what a different NumPy or BLAS build changes is of
+that order. The band, 1e-9 in ``y`` and 1e-7 of ``inv_b_hat``, is far above that and far
+below what a real change moves: ``control.k`` from 2 to 2.1 moves the decimated step ``y``
+by 9.7e-3 in its first 0.1 s (``test_a_retuned_controller_leaves_the_band``).
 """
 
 from __future__ import annotations
@@ -18,42 +20,52 @@ import numpy as np
 import pytest
 
 from examples import reproduce_paper, tune_paper
-from mtn_fmu.paper import APPROXIMATORS, SCENARIOS
+from mtn_fmu.paper import APPROXIMATORS, PAPER_TABLES, PAPER_TUNING, SCENARIOS, Tuning
 from plant_models import HydraulicParameters
 
 REFERENCE = Path(__file__).resolve().parent.parent / "examples" / "reference"
-
-# The committed references (examples/reference/: the runs and tuning.csv) are version 0.1's
-# comparison, searched and run on version 0.1's defaults; the setups of PAPER_TUNING are
-# changes over the package defaults, which are now the robust design, so the runs no longer
-# reproduce them (step y differs by 0.064 at 10 ms). The comparison is being searched again
-# on the new design (README, "Reproducing the paper"); until its references are committed
-# these checks of the old ones are skipped, visibly.
-pytestmark = pytest.mark.skip(
-    reason="examples/reference is version 0.1's comparison; the re-run on the new default "
-    "design is not committed yet (README, 'Reproducing the paper')"
-)
-Y_BAND = 5e-4
-INV_B_BAND = 0.05
+Y_BAND = 1e-9
+INV_B_BAND = 1e-7
 
 
 @pytest.fixture(scope="module")
 def reproduction(tmp_path_factory):
-    return reproduce_paper.run(tmp_path_factory.mktemp("paper"))
+    return reproduce_paper.run(tmp_path_factory.mktemp("paper"), workers=2)
+
+
+def _reference(scenario: str, approximator: str) -> np.ndarray:
+    return np.genfromtxt(REFERENCE / f"{scenario}_{approximator}.csv", delimiter=",", names=True)
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
 @pytest.mark.parametrize("approximator", list(APPROXIMATORS))
 def test_runs_match_the_reference(reproduction, scenario, approximator):
     fresh = reproduction.runs[scenario, approximator].data[:: reproduce_paper.DECIMATION]
-    ref = np.genfromtxt(REFERENCE / f"{scenario}_{approximator}.csv", delimiter=",", names=True)
+    ref = _reference(scenario, approximator)
     assert len(fresh) == len(ref)
     np.testing.assert_allclose(fresh["time"], ref["time"], atol=1e-12)
     assert np.abs(fresh["y"] - ref["y"]).max() <= Y_BAND
     true = 1.0 / HydraulicParameters().f23
-    np.testing.assert_allclose(
-        fresh["inv_b_hat"], ref["inv_b_hat"], rtol=INV_B_BAND, atol=INV_B_BAND * true
+    np.testing.assert_allclose(fresh["inv_b_hat"], ref["inv_b_hat"], rtol=0, atol=INV_B_BAND * true)
+
+
+def test_a_retuned_controller_leaves_the_band(tmp_path):
+    """The band is tight enough to see a retune: the MTN's step with control.k = 2.1, for
+    the first 0.1 s, leaves it at once (measured: 9.7e-3 in y)."""
+    mtn = PAPER_TUNING["mtn"]
+    retuned = Tuning(mtn.structure, (*mtn.changes, ("control.k", 2.1)))
+    result = reproduce_paper.run(
+        tmp_path,
+        ("mtn",),
+        stop_times={"step": 0.1, "tracking": 0.0001},
+        setups={"mtn": retuned},
+        workers=1,
     )
+    fresh = result.runs["step", "mtn"].data[:: reproduce_paper.DECIMATION]
+    ref = _reference("step", "mtn")[: len(fresh)]
+    gap = np.abs(fresh["y"] - ref["y"]).max()
+    assert gap > 1000 * Y_BAND
+    assert gap == pytest.approx(9.7188e-3, rel=1e-4)
 
 
 def test_tables_and_figures_are_written(reproduction):
@@ -63,48 +75,46 @@ def test_tables_and_figures_are_written(reproduction):
     for name in ("figure3", "figure4", "inv_b_hat"):
         assert files[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = files["table1.md"].read_text()
-    assert "| MTN | 0.02809" in table and "| 0.03360 |" in table
+    assert "| MTN | 0.038511 | 0.002382 | 0.23825 | 0.03360 |" in table
 
 
 def test_fmu_runs_reproduce_the_tuning_search(reproduction):
-    """The search ran the pure-Python loop; the FMUs give the same metrics (the table keeps
-    six significant digits)."""
+    """The search ran the pure-Python loop; the FMUs give the same metrics, which pins the
+    tables' figures (the search's table keeps six significant digits)."""
     chosen = tune_paper.best(tune_paper.read_table(REFERENCE / "tuning.csv"))
     for a, point in chosen.items():
         for scenario, expected in point.metrics.items():
             m = reproduction.metrics[scenario][a]
-            np.testing.assert_allclose((m.rmse, m.mae, m.mape), expected, rtol=2e-5)
+            np.testing.assert_allclose((m.rmse, m.mae, m.mape), expected, rtol=1e-5)
 
 
-def test_metrics_against_the_paper(reproduction):
-    m = reproduction.metrics
-    # the paper's MTN bar (Tables 1 and 2): RMSE 0.0336 / 0.01997, MAE 0.04857 / 0.04468
-    assert m["step"]["mtn"].rmse <= 0.0336  # measured 0.028092
-    assert m["step"]["mtn"].mae <= 0.04857  # measured 0.001206
-    assert m["tracking"]["mtn"].rmse <= 0.01997  # measured 0.019892
-    assert m["tracking"]["mtn"].mae <= 0.04468  # measured 0.001207
-
-
-def test_the_three_methods_track_alike(reproduction):
-    """What the reproduction finds instead of the paper's ranking: with the same search for
-    each, the three methods' RMSE lie within 0.05 % of each other in both scenarios and
-    their MAE within 8 % (measured: 0.006 % and 0.012 %, 5.6 % and 2.2 %), because the
-    first 20 ms of the transient decide all three metrics. The MTN has the lowest tracking
-    MAE and MAPE; the BPNN the lowest RMSE in both (by 3e-7 and 1.3e-6)."""
+def test_ranking_by_the_rule(reproduction):
+    """What the README reports: with the rule's picks, the BPNN has the lowest RMSE in both
+    scenarios, then the RBF, then the MTN (whose identifying point has the slower prefilter)."""
     for scenario in SCENARIOS:
-        rmse = [m.rmse for m in reproduction.metrics[scenario].values()]
-        mae = [m.mae for m in reproduction.metrics[scenario].values()]
-        assert max(rmse) / min(rmse) < 1.0005, (scenario, rmse)
-        assert max(mae) / min(mae) < 1.08, (scenario, mae)
-    tracking = reproduction.metrics["tracking"]
-    for other in ("rbf", "bpnn"):
-        assert tracking["mtn"].mae < tracking[other].mae
-        assert tracking["mtn"].mape < tracking[other].mape
+        rmse = {a: m.rmse for a, m in reproduction.metrics[scenario].items()}
+        assert sorted(rmse, key=rmse.get) == ["bpnn", "rbf", "mtn"], (scenario, rmse)
 
 
-def test_only_the_mtn_identifies_the_inverse_gain(reproduction):
+def test_against_the_papers_tables(reproduction):
+    """The paper's printed figures, a separate check from the measured ones: from the
+    comparison's starting point every method's MAE and MAPE are far below the paper's, the
+    BPNN's and the RBF's step RMSE below theirs, and the MTN's RMSE above its own (0.0385
+    against 0.0336 on the step, 0.0273 against 0.01997 on tracking)."""
+    for scenario, methods in PAPER_TABLES.items():
+        for a, (_rmse, mae, mape) in methods.items():
+            m = reproduction.metrics[scenario][a]
+            assert m.mae < mae / 10 and m.mape < mape / 2, (scenario, a)
+    step = reproduction.metrics["step"]
+    assert step["bpnn"].rmse < PAPER_TABLES["step"]["bpnn"][0]
+    assert step["rbf"].rmse < PAPER_TABLES["step"]["rbf"][0]
+    for scenario in SCENARIOS:
+        assert reproduction.metrics[scenario]["mtn"].rmse > PAPER_TABLES[scenario]["mtn"][0]
+
+
+def test_which_methods_identify_the_inverse_gain(reproduction):
     true = 1.0 / HydraulicParameters().f23
     final = {a: reproduction.runs["tracking", a]["inv_b_hat"][-1] / true for a in APPROXIMATORS}
-    assert final["mtn"] == pytest.approx(1.0, abs=0.05)  # measured 0.993
-    assert abs(final["rbf"] - 1.0) > 0.05  # measured 0.005
-    assert abs(final["bpnn"] - 1.0) > 0.05  # measured 2.095
+    measured = {"mtn": 0.96619, "bpnn": 1.02734, "rbf": 0.590478}
+    for a, ratio in measured.items():
+        assert final[a] == pytest.approx(ratio, rel=1e-5), a

@@ -11,11 +11,13 @@ from examples import tune_paper
 from mtn_fmu.metrics import TrackingMetrics
 from mtn_fmu.paper import (
     APPROXIMATORS,
+    CHOSEN_POINTS,
     COMPARISON_SETTINGS,
     PAPER_TABLES,
     PAPER_TUNING,
     TUNING_GRID,
     Tuning,
+    TuningGrid,
     comparison_score,
     identifies,
     selection_key,
@@ -27,14 +29,38 @@ TABLE = Path(__file__).resolve().parent.parent / "examples" / "reference" / "tun
 
 def test_every_method_gets_the_same_search():
     counts = {a: TUNING_GRID.count(a) for a in APPROXIMATORS}
-    assert set(counts.values()) == {24}
+    assert set(counts.values()) == {12}
+    shared = len(COMPARISON_SETTINGS), len(COMPARISON_SETTINGS) + len(TUNING_GRID.shared)
+    mtn_shared = [c[slice(*shared)] for _, c in TUNING_GRID.points("mtn")]
     for a in APPROXIMATORS:
         points = list(TUNING_GRID.points(a))
-        assert len(points) == 24
+        assert len(points) == 12
         assert {s.approximator for s, _ in points} == {a}
-        # the common axes and the shared settings are the same for every method
-        assert [c for _, c in points] == [c for _, c in TUNING_GRID.points("mtn")]
+        # the same starting point and the same shared settings for every method
         assert all(c[: len(COMPARISON_SETTINGS)] == COMPARISON_SETTINGS for _, c in points)
+        assert [c[slice(*shared)] for _, c in points] == mtn_shared
+
+
+def test_the_search_moves_each_methods_own_hyperparameters():
+    own = {a: TUNING_GRID.own_axes(a) for a in APPROXIMATORS}
+    assert own == {
+        "mtn": ("t",),
+        "bpnn": (
+            "hidden",
+            "approximator.bp_rate",
+            "approximator.bp_init",
+            "approximator.bp_seed",
+        ),
+        "rbf": ("centres", "approximator.rbf_width", "approximator.rbf_span"),
+    }
+    for a, names in own.items():
+        defaults = TUNING_GRID.own_values(a, ())
+        values = [TUNING_GRID.own_values(a, point) for point in TUNING_GRID.own[a]]
+        assert values[0] == defaults  # the first point is the method's default
+        for name in names:  # and every own hyperparameter is moved
+            assert any(v[name] != defaults[name] for v in values), (a, name)
+    with pytest.raises(ValueError, match="as many own points"):
+        TuningGrid(shared=(), own={"mtn": ((),), "rbf": ((), (("centres", 2),))})
 
 
 def test_committed_table_covers_the_whole_grid():
@@ -43,11 +69,7 @@ def test_committed_table_covers_the_whole_grid():
     assert sorted((p.structure.approximator, repr(p.structure), p.changes) for p in points) == (
         sorted((s.approximator, repr(s), c) for s, c in expected)
     )
-    statuses = {p.status for p in points}
-    assert statuses <= {"ok", "diverged", "invalid"}
-    # the gradient law with gain 1 and ell 0.01 breaks the Euler stability bound: refused
-    invalid = [p for p in points if p.status == "invalid"]
-    assert invalid and all(dict(p.changes)["estimator.law"] == "gradient" for p in invalid)
+    assert {p.status for p in points} <= {"ok", "diverged", "invalid"}
 
 
 def test_committed_choices_are_the_choices_of_the_committed_table():
@@ -57,21 +79,34 @@ def test_committed_choices_are_the_choices_of_the_committed_table():
         assert Tuning(point.structure, point.changes) == PAPER_TUNING[a], a
 
 
-def test_only_the_mtn_identifies_the_inverse_gain_in_the_search():
-    points = [p for p in tune_paper.read_table(TABLE) if p.status == "ok"]
-    identifying = {p.structure.approximator for p in points if identifies(p.inv_b_ratio)}
-    assert identifying == {"mtn"}
+def test_what_the_committed_search_found():
+    """The search's findings, as the README states them (the table keeps six digits)."""
+    points = tune_paper.read_table(TABLE)
+    assert {p.status for p in points} == {"ok"}  # all 36 converge
+    assert all(p.delay_robust for p in points)  # and survive one sample of delay
+    grid = {a: list(TUNING_GRID.points(a)) for a in APPROXIMATORS}
+
+    def index(p: tune_paper.TuningPoint) -> int:
+        return grid[p.structure.approximator].index((p.structure, p.changes))
+
+    identifying = sorted(
+        (p.structure.approximator, index(p)) for p in points if identifies(p.inv_b_ratio)
+    )
+    assert identifying == [("bpnn", 11), ("mtn", 0)]
     chosen = tune_paper.best(points)
-    assert all(p.delay_robust for p in chosen.values())
-    assert chosen["mtn"].inv_b_ratio == pytest.approx(1.0, abs=0.05)  # measured 0.993
-    # the RBF and BPNN get their best-scoring points among the delay-robust ones
-    for a in ("rbf", "bpnn"):
-        robust = [p for p in points if p.structure.approximator == a and p.delay_robust]
-        assert chosen[a].score == min(p.score for p in robust)
-    # and the delay check bites: the best score of every method fails it
-    for a in APPROXIMATORS:
-        mine = [p for p in points if p.structure.approximator == a]
-        assert not min(mine, key=lambda p: p.score).delay_robust
+    assert {a: index(p) for a, p in chosen.items()} == CHOSEN_POINTS
+    measured = {"mtn": (0.248697, 0.96619), "bpnn": (0.23728, 1.02734), "rbf": (0.257499, 0.590478)}
+    for a, (score, ratio) in measured.items():
+        assert chosen[a].score == pytest.approx(score, rel=1e-6)
+        assert chosen[a].inv_b_ratio == pytest.approx(ratio, rel=1e-6)
+    # the RBF, which identifies nowhere, gets its best score
+    rbf = [p for p in points if p.structure.approximator == "rbf"]
+    assert chosen["rbf"].score == min(p.score for p in rbf)
+    # the identification criterion bites: the MTN's best score (0.217902, grid point 2)
+    # ends at 0.918 of 1/B_n and is not chosen
+    mtn_best = min((p for p in points if p.structure.approximator == "mtn"), key=lambda p: p.score)
+    assert index(mtn_best) == 2 and mtn_best.score == pytest.approx(0.217902, rel=1e-6)
+    assert not identifies(mtn_best.inv_b_ratio)
 
 
 def test_selection_key_orders_robustness_then_identification_then_score():
@@ -110,30 +145,28 @@ def test_tuning_is_validated_on_construction():
         Tuning(ControllerStructure(), (("estimator.speed", 1.0),))
     tuning = PAPER_TUNING["mtn"]
     params = tuning.parameters()
-    assert params.estimator.law == "least_squares" and params.filter.order == 3
+    assert params.estimator.a_over_b_init == (0.0, 0.0, 0.0)
     assert params == MTNParameters().replace(tuning.values)
 
 
 def test_search_runs_and_round_trips_through_the_table(tmp_path):
     """The whole MTN grid, shortened to 20 ms per scenario, in this process."""
     points = tune_paper.search(["mtn"], workers=1, stop_times={"step": 0.02, "tracking": 0.02})
-    assert len(points) == 24
-    by_status = {s: [p for p in points if p.status == s] for s in ("ok", "diverged", "invalid")}
-    assert len(by_status["invalid"]) == 2  # gradient, gain 1, ell 0.01, for both degrees
-    assert by_status["ok"]
-    # on the robust default design every point of the short search survives one sample of
-    # delay (on version 0.1's, some did not)
-    assert {p.delay_robust for p in by_status["ok"]} == {True}
-    for p in by_status["ok"]:
+    assert len(points) == 12
+    assert {p.status for p in points} == {"ok"}
+    assert {p.delay_robust for p in points} == {True}
+    for p in points:
         assert set(p.metrics) == {"step", "tracking"}
         assert all(math.isfinite(v) and v > 0 for m in p.metrics.values() for v in m)
         assert math.isfinite(p.score)
-    for p in by_status["invalid"]:
-        assert "too large for sample_time" in p.message
     path = tune_paper.write_table(tmp_path / "t.csv", points)
     back = tune_paper.read_table(path)
     assert [(p.structure, p.changes, p.status, p.delay_robust) for p in back] == [
         (p.structure, p.changes, p.status, p.delay_robust) for p in points
     ]
     for a, b in zip(back, points, strict=True):
-        assert a.score == pytest.approx(b.score, rel=1e-5) or not math.isfinite(b.score)
+        assert a.score == pytest.approx(b.score, rel=1e-5)
+    # the table names each point by its own and shared values: a row off the grid is refused
+    row = points[0].row() | {"t": "9"}
+    with pytest.raises(ValueError, match="no point of the grid"):
+        tune_paper.point_from_row(row)
