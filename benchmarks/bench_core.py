@@ -1,8 +1,8 @@
 """Benchmark of the core library (a script, not a test): prints the figures for the README.
 
-1. Median wall time of one controller sample for n = t = 3 at the default settings.
-2. The same with the least-squares law (one Cholesky solve of P + rho I per sample), for
-   t = 3 (40 weights) and t = 1 (8 weights), and for the comparison's MTN setup.
+1. Median wall time of one controller sample at the defaults (n = 3, t = 1: 8 weights, the
+   least-squares law, one Cholesky solve of P + rho I per sample).
+2. The same for t = 3 (40 weights), and for the comparison's MTN setup.
 3. Wall time of the 10 s hydraulic unit-step scenario in pure Python (100 001 samples).
 
 Run: ``python benchmarks/bench_core.py``
@@ -63,17 +63,12 @@ def step_scenario_time(repeats: int = 3) -> float:
 def main() -> None:
     per_sample = controller_sample_time()
     print(
-        f"controller sample, n = t = 3, defaults: median {per_sample * 1e6:.1f} us"
-        " (target <= 25 us)"
+        f"controller sample, defaults (n = 3, t = 1, least-squares law, 8 weights): median "
+        f"{per_sample * 1e6:.1f} us"
     )
-    least_squares = MTNParameters().replace({"estimator.law": "least_squares"})
-    for t in (3, 1):
-        ctrl = MTNController(ControllerStructure(t=t), least_squares)
-        per_sample = controller_sample_time(ctrl=ctrl)
-        print(
-            f"controller sample, n = 3, t = {t}, least-squares law: median "
-            f"{per_sample * 1e6:.1f} us ({2 * ctrl.structure.terms} weights)"
-        )
+    ctrl = MTNController(ControllerStructure(t=3), MTNParameters())
+    per_sample = controller_sample_time(ctrl=ctrl)
+    print(f"controller sample, t = 3 (40 weights): median {per_sample * 1e6:.1f} us")
     mtn = PAPER_TUNING["mtn"]
     per_sample = controller_sample_time(ctrl=MTNController(mtn.structure, mtn.parameters()))
     print(f"controller sample, the comparison's MTN setup: median {per_sample * 1e6:.1f} us")
