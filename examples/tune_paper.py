@@ -305,6 +305,52 @@ def summary_table(points: Sequence[TuningPoint]) -> str:
     return "\n".join(lines)
 
 
+def findings(points: Sequence[TuningPoint]) -> list[str]:
+    """The README's statements about the search, as lines: each method's best score against
+    the MTN's, its best-scoring point, and the identified ``1/B_n`` of each own point over
+    the shared settings."""
+    ok = [p for p in points if p.status == "ok"]
+    top = {
+        a: min((p for p in ok if p.structure.approximator == a), key=lambda p: p.score)
+        for a in APPROXIMATORS
+        if any(p.structure.approximator == a for p in ok)
+    }
+    lines = []
+    for a, p in top.items():
+        versus = f" ({100 * (p.score / top['mtn'].score - 1):+.1f} % against the MTN's)"
+        lines.append(
+            f"best score {APPROXIMATORS[a]}: {p.score:.5f}"
+            f"{versus if 'mtn' in top and a != 'mtn' else ''}; "
+            f"step RMSE {p.metrics['step'][0]:.4f}, tracking RMSE {p.metrics['tracking'][0]:.4f}, "
+            f"inv_b_hat / 1/B_n {p.inv_b_ratio:.3f} ({_own_label(p)}, "
+            + ", ".join(f"{n} {_cell(dict(p.changes)[n])}" for n, _ in TUNING_GRID.shared)
+            + ")"
+        )
+    for a in APPROXIMATORS:
+        for structure, changes in dict.fromkeys(
+            (s, tuple(c for c in ch if c[0] not in dict(TUNING_GRID.shared)))
+            for s, ch in TUNING_GRID.points(a)
+        ):
+            mine = [
+                p
+                for p in ok
+                if p.structure == structure
+                and tuple(c for c in p.changes if c[0] not in dict(TUNING_GRID.shared)) == changes
+            ]
+            if not mine:
+                continue
+            # a ratio projected onto the lower bound 0 may print as -0.000: shown as 0
+            ratios = sorted(max(p.inv_b_ratio, 0.0) for p in mine)
+            at_zero = sum(abs(r) < 1e-3 for r in ratios)
+            lines.append(
+                f"inv_b_hat / 1/B_n at 20 s, {APPROXIMATORS[a]} {_own_label(mine[0])}: "
+                f"{ratios[0]:.3f} to {ratios[-1]:.3f} over the {len(ratios)} shared settings"
+                + (f" ({at_zero} at 0)" if at_zero else "")
+                + f"; closest to 1: {min(ratios, key=lambda r: abs(r - 1)):.3f}"
+            )
+    return lines
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--workers", type=int, default=2)
@@ -323,6 +369,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         points = search(args.approximator or tuple(APPROXIMATORS), args.workers, progress=True)
         write_table(args.output, points)
     print(summary_table(points))
+    print("\n".join(findings(points)))
     for a, point in best(points).items():
         index = list(TUNING_GRID.points(a)).index((point.structure, point.changes))
         print(f"chosen {APPROXIMATORS[a]}: grid point {index} ({_own_label(point)})")

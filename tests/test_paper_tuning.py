@@ -109,6 +109,19 @@ def test_what_the_committed_search_found():
     assert not identifies(mtn_best.inv_b_ratio)
 
 
+def test_findings_print_the_readmes_statements():
+    lines = "\n".join(tune_paper.findings(tune_paper.read_table(TABLE)))
+    for text in (
+        "best score MTN: 0.21790; step RMSE 0.0356",
+        "best score BPNN controller: 0.22769 (+4.5 % against the MTN's)",
+        "best score RBF controller: 0.25750 (+18.2 % against the MTN's)",
+        "MTN t = 1: 0.918 to 0.966 over the 4 shared settings",
+        "bp_init = 1, bp_seed = 1: 0.687 to 1.064",
+        "rbf_span = 1.5: 1.094 to 1.308 over the 4 shared settings; closest to 1: 1.094",
+    ):
+        assert text in lines, text
+
+
 def test_selection_key_orders_robustness_then_identification_then_score():
     keys = [
         selection_key(True, 1.0, 0.20),  # robust, identifies

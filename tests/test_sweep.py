@@ -249,26 +249,19 @@ def test_unusable_sweeps_exit_2(tmp_path, capsys):
         load_scenario(path)
 
 
-def test_robustness_example_skips_unknown_approximators(tmp_path, capsys):
+def test_robustness_example_runs_and_refuses_unknown_approximators(tmp_path, capsys):
     from examples import robustness_study
 
-    results = robustness_study.main(
-        [
-            "--approximators",
-            "mtn",
-            "no-such-approximator",
-            "--runs",
-            "2",
-            "--stop-time",
-            "0.02",
-            "--workers",
-            "1",
-            "--output-dir",
-            str(tmp_path),
-        ]
-    )
-    out = capsys.readouterr().out
-    assert "skipping approximator 'no-such-approximator'" in out
+    short = ["--runs", "2", "--stop-time", "0.02", "--workers", "1", "--output-dir", str(tmp_path)]
+    # an unknown name is refused before anything runs, on the command line and in the API
+    with pytest.raises(SystemExit) as exc:
+        robustness_study.main(["--approximators", "mtn", "no-such-approximator", *short])
+    assert exc.value.code == 2
+    assert "invalid choice: 'no-such-approximator'" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="approximator"):
+        robustness_study.run(["mtn", "no-such-approximator"], output_dir=tmp_path, runs=2)
+    assert not (tmp_path / "mtn").exists()
+    results = robustness_study.main(["--approximators", "mtn", *short])
     assert set(results) == {"mtn"} and results["mtn"].done == 2
     assert (tmp_path / "mtn" / "results.csv").is_file()
 
