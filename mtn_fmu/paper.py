@@ -121,9 +121,9 @@ class Tuning:
 
 #: The comparison's starting point, the same for all three methods: the package defaults
 #: with the prior model taken away, so that the approximators have something to identify.
-#: With the defaults' prior (the paper plant's exact chain form) every approximator learns
-#: a residual of zero and the three track within 2e-4 of each other (README, "Reproducing
-#: the paper"); here ``A_n/B_n`` starts from nothing, as in the paper, and ``1/B_n`` from
+#: With the defaults' prior (the paper plant's exact chain form) every approximator has a
+#: residual of about zero to learn and the three RMSEs lie within 0.015 % of each other
+#: (README, "Reproducing the paper"); here ``A_n/B_n`` starts from nothing, as in the paper, and ``1/B_n`` from
 #: half its true value (the sign and the order of magnitude of ``B_n``, which the control law
 #: needs from the start).
 COMPARISON_SETTINGS: tuple[tuple[str, ParameterValue], ...] = (
