@@ -76,14 +76,7 @@ def _cell(value: ParameterValue) -> str:
 
 def _own_cells(structure: ControllerStructure, changes: Changes) -> dict[str, str]:
     """The own axes of the point's method, as the table writes them."""
-    a = structure.approximator
-    given = dict(changes)
-    values = {
-        name: getattr(structure, name) if "." not in name else given.get(name)
-        for name in TUNING_GRID.own_axes(a)
-    }
-    defaults = TUNING_GRID.own_values(a, ())
-    return {n: _cell(defaults[n] if v is None else v) for n, v in values.items()}
+    return {n: _cell(v) for n, v in TUNING_GRID.own_values(structure, changes).items()}
 
 
 @dataclass(frozen=True)
@@ -326,28 +319,20 @@ def findings(points: Sequence[TuningPoint]) -> list[str]:
             + ", ".join(f"{n} {_cell(dict(p.changes)[n])}" for n, _ in TUNING_GRID.shared)
             + ")"
         )
-    for a in APPROXIMATORS:
-        for structure, changes in dict.fromkeys(
-            (s, tuple(c for c in ch if c[0] not in dict(TUNING_GRID.shared)))
-            for s, ch in TUNING_GRID.points(a)
-        ):
-            mine = [
-                p
-                for p in ok
-                if p.structure == structure
-                and tuple(c for c in p.changes if c[0] not in dict(TUNING_GRID.shared)) == changes
-            ]
-            if not mine:
-                continue
-            # a ratio projected onto the lower bound 0 may print as -0.000: shown as 0
-            ratios = sorted(max(p.inv_b_ratio, 0.0) for p in mine)
-            at_zero = sum(abs(r) < 1e-3 for r in ratios)
-            lines.append(
-                f"inv_b_hat / 1/B_n at 20 s, {APPROXIMATORS[a]} {_own_label(mine[0])}: "
-                f"{ratios[0]:.3f} to {ratios[-1]:.3f} over the {len(ratios)} shared settings"
-                + (f" ({at_zero} at 0)" if at_zero else "")
-                + f"; closest to 1: {min(ratios, key=lambda r: abs(r - 1)):.3f}"
-            )
+    # the points of each own point (grid order: own points outer, shared settings inner)
+    groups: dict[tuple[str, str], list[TuningPoint]] = {}
+    for p in ok:
+        groups.setdefault((APPROXIMATORS[p.structure.approximator], _own_label(p)), []).append(p)
+    for (label, own), mine in groups.items():
+        # a ratio projected onto the lower bound 0 may print as -0.000: shown as 0
+        ratios = sorted(max(p.inv_b_ratio, 0.0) for p in mine)
+        at_zero = sum(r < 1e-3 for r in ratios)
+        lines.append(
+            f"inv_b_hat / 1/B_n at 20 s, {label} {own}: "
+            f"{ratios[0]:.3f} to {ratios[-1]:.3f} over the {len(ratios)} shared settings"
+            + (f" ({at_zero} at 0)" if at_zero else "")
+            + f"; closest to 1: {min(ratios, key=lambda r: abs(r - 1)):.3f}"
+        )
     return lines
 
 

@@ -123,9 +123,9 @@ class Tuning:
 #: with the prior model taken away, so that the approximators have something to identify.
 #: With the defaults' prior (the paper plant's exact chain form) every approximator has a
 #: residual of about zero to learn and the three RMSEs lie within 0.015 % of each other
-#: (README, "Reproducing the paper"); here ``A_n/B_n`` starts from nothing, as in the paper, and ``1/B_n`` from
-#: half its true value (the sign and the order of magnitude of ``B_n``, which the control law
-#: needs from the start).
+#: (README, "Reproducing the paper"); here ``A_n/B_n`` starts from nothing, as in the
+#: paper, and ``1/B_n`` from half its true value (the sign and the order of magnitude of
+#: ``B_n``, which the control law needs from the start).
 COMPARISON_SETTINGS: tuple[tuple[str, ParameterValue], ...] = (
     ("estimator.a_over_b_init", (0.0, 0.0, 0.0)),
     ("estimator.inv_b_init", 0.5 * HYDRAULIC_INV_B),
@@ -135,6 +135,11 @@ COMPARISON_SETTINGS: tuple[tuple[str, ParameterValue], ...] = (
 #: with one extra sample of measurement delay, which a parallel (Jacobi) master such as
 #: FMPy's SSP simulation adds. A tuning that fails it works with a sequential master only.
 DELAY_CHECK = 0.5
+
+#: The package defaults by dotted name (what an own point leaves out).
+_DEFAULTS: dict[str, ParameterValue] = {
+    name: value for name, value, _ in iter_parameters(MTNParameters())
+}
 
 #: One point of a method's own hyperparameters: structure fields by their name (``t``,
 #: ``centres``, ``hidden``), parameters by their dotted name; what it leaves out is the
@@ -162,16 +167,15 @@ class TuningGrid:
             names.update(dict.fromkeys(name for name, _ in own))
         return tuple(names)
 
-    def own_values(self, approximator: str, own: OwnPoint) -> dict[str, ParameterValue]:
-        """Every own axis of ``approximator`` at ``own``: its value, or the default."""
-        structure = ControllerStructure(approximator=approximator)
-        defaults = {name: value for name, value, _ in iter_parameters(MTNParameters())}
-        given = dict(own)
+    def own_values(
+        self, structure: ControllerStructure, changes: tuple[tuple[str, ParameterValue], ...]
+    ) -> dict[str, ParameterValue]:
+        """Every own axis of the method of a point ``(structure, changes)``: the structure's
+        field, or the parameter's value in ``changes`` (the default if it is not there)."""
+        given = dict(changes)
         return {
-            name: given[name]
-            if name in given
-            else (defaults[name] if "." in name else getattr(structure, name))
-            for name in self.own_axes(approximator)
+            name: given.get(name, _DEFAULTS[name]) if "." in name else getattr(structure, name)
+            for name in self.own_axes(structure.approximator)
         }
 
     def points(

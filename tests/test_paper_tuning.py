@@ -54,8 +54,8 @@ def test_the_search_moves_each_methods_own_hyperparameters():
         "rbf": ("centres", "approximator.rbf_width", "approximator.rbf_span"),
     }
     for a, names in own.items():
-        defaults = TUNING_GRID.own_values(a, ())
-        values = [TUNING_GRID.own_values(a, point) for point in TUNING_GRID.own[a]]
+        defaults = TUNING_GRID.own_values(ControllerStructure(approximator=a), ())
+        values = [TUNING_GRID.own_values(s, c) for s, c in TUNING_GRID.points(a)]
         assert values[0] == defaults  # the first point is the method's default
         for name in names:  # and every own hyperparameter is moved
             assert any(v[name] != defaults[name] for v in values), (a, name)
