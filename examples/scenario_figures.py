@@ -319,8 +319,13 @@ def main(argv: list[str] | None = None) -> None:
     print(verdict_table(found))
     round_off = [m for m in found if m.change in {c.label for c in ROUND_OFF}]
     worst = max(d / m.bands[s] for m in round_off for s, d in m.deviations.items())
-    shipped = all(not any(m.deviations.values()) for m in found if m.change == "as shipped")
-    print(f"\nround-off: at most {worst:.1e} of a band; as shipped equal to the golden: {shipped}")
+    shipped = max(
+        d / m.bands[s]
+        for m in found
+        if m.change == "as shipped"
+        for s, d in m.deviations.items()
+    )
+    print(f"\nround-off: at most {worst:.1e} of a band; as shipped: {shipped:.1e} of a band")
 
 
 if __name__ == "__main__":

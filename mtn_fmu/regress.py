@@ -12,6 +12,16 @@ FMPy's ``fmpy.util.validate_result``; FMPy's band is 10 % of each signal's range
 over 2 % of the time span, which lets a 5 % change of the controller gain pass, hence the
 per-signal bands of ``scenarios/README.md``, sized from measured round-off sensitivity.
 
+How to set a band: a golden file is one machine's run, and another machine computes the
+same scenario to rounding only (other BLAS kernels, libm variants, compilers, the native
+FMUs in place of the Python ones). So a band stands on the *spread* of that rounding, not on
+zero: make the scenario's results move by round-off (the plant's ``m`` by 2^-51 of itself,
+or the native FMUs in place of the Python ones: ``python -m examples.scenario_figures``
+measures both), take a band 1000 times or more above the largest deviation, and check that
+the smallest change that matters (``control.k`` by one part in a million, a plant constant
+by 1 %) still leaves it. An exact golden (``atol = 0``) holds only on the machine that
+wrote it.
+
 Outcome of a scenario: ``passed``; ``failed`` (a threshold or a band is violated, or the
 co-simulation stopped: its message and the partial result are kept); ``error`` (unusable
 input: a bad scenario file, a missing FMU or golden file, an unknown variable).

@@ -20,6 +20,7 @@ def test_hydraulic_step_example(tmp_path, capsys):
     assert "RMSE" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_tune_study_on_the_motor_driven_link(tmp_path):
     """One plant of ``examples/tune_study.py`` (the README's commissioning table): tune it,
     cosimulate with the file, build with the file and run it in a bare FMPy loop."""
@@ -39,6 +40,7 @@ def test_tune_study_on_the_motor_driven_link(tmp_path):
         assert (tmp_path / name).is_file()
 
 
+@pytest.mark.slow
 def test_design_choices_each_undone(native_fmus, tmp_path):
     """``examples/design_choices.py`` (the README's departures table), the 1 s runs: each
     choice of the defaults against the change that undoes it, measured."""

@@ -32,6 +32,7 @@ import sys
 
 import numpy as np
 import pytest
+from agreement import assert_agrees
 from tools import missing
 
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop
@@ -74,10 +75,13 @@ def delayed_core():
     )
 
 
-def _one_sample_later(y: np.ndarray, delayed: np.ndarray) -> float:
-    """Largest ``|y[k + 1] - delayed[k]|``; ``y[1]`` must be the plant still at rest."""
+def _one_sample_later(
+    y: np.ndarray, delayed: np.ndarray, quantity: str = "closed_loop_y"
+) -> float:
+    """Assert ``y[k + 1]`` is ``delayed[k]`` to the cross-implementation tolerance
+    ``quantity`` (absolute: ``y`` settles at 1); ``y[1]`` must be the plant still at rest."""
     assert y[0] == y[1] == 0.0
-    return float(np.max(np.abs(y[1:] - delayed[: len(y) - 1])))
+    return assert_agrees(quantity, y[1:], delayed[: len(y) - 1], scale=1.0, label="y")
 
 
 @pytest.fixture(scope="module")
@@ -103,20 +107,21 @@ def test_libcosim_version():
 
 def test_native_loop_is_the_delayed_core_one_sample_later(native_full, delayed_core):
     assert len(native_full["y"]) == len(delayed_core["y"]) == round(FULL / H) + 1
-    assert _one_sample_later(native_full["y"], delayed_core["y"]) <= 1e-12  # measured 1.3e-13
+    _one_sample_later(native_full["y"], delayed_core["y"])  # measured 1.3e-13
     # the controller's outputs as libcosim observes them: at t_k, those computed at t_(k-1),
     # from the same measurements as the delayed core's at t_(k-1)
     assert native_full["u"][0] == 0.0
-    np.testing.assert_allclose(native_full["u"][1:], delayed_core["u"][:-1], rtol=0, atol=1e-9)
+    assert_agrees("closed_loop", native_full["u"][1:], delayed_core["u"][:-1], label="u")
     # the metrics: the same trajectory, and one more sample of error 1 at t = 0
     n, last = len(native_full["y"]), delayed_core["y"][-1] - 1.0
     lib, core = native_full.metrics(), delayed_core.metrics()
-    assert lib.rmse**2 == pytest.approx(core.rmse**2 + (1.0 - last**2) / n, rel=1e-12)
-    assert lib.mae == pytest.approx(core.mae + (1.0 - abs(last)) / n, rel=1e-12)
+    assert lib.rmse**2 == pytest.approx(core.rmse**2 + (1.0 - last**2) / n, rel=1e-9)
+    assert lib.mae == pytest.approx(core.mae + (1.0 - abs(last)) / n, rel=1e-9)
 
 
 def test_servo_plant_loop_is_the_delayed_core_one_sample_later(servo_full, delayed_core):
-    assert _one_sample_later(servo_full["piston_pos"], delayed_core["y"]) <= 1e-11  # 1.2e-12
+    # the C servo plant integrates by RK4 sub-steps: another model, measured 1.2e-12
+    _one_sample_later(servo_full["piston_pos"], delayed_core["y"], "servo_plant_y")
 
 
 @pytest.mark.parametrize(
@@ -134,7 +139,8 @@ def test_python_fmus_in_libcosim(fmus, delayed_core, controller, plant):
     steps = round(SHORT / H)
     y = result[result.output_column]
     assert len(y) == steps + 1
-    assert _one_sample_later(y, delayed_core["y"]) <= 1e-11
+    quantity = "servo_plant_y" if plant == "servo plant" else "closed_loop_y"
+    _one_sample_later(y, delayed_core["y"], quantity)
 
 
 def test_libcosim_meets_table_1(native_full, servo_full):

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from agreement import assert_agrees
 
 from controller_fmu.variables import parameter_values
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop
@@ -71,6 +72,7 @@ def test_the_cases_of_the_study(fmus):
         MarginSpec(spread=1.5)
 
 
+@pytest.mark.slow
 def test_the_short_study_meets_every_target(quick):
     assert quick.passed, quick.summary
     assert len(quick.rows) == 2 * (1 + 16 + 4 + 2 + 1 + 1 + 1)
@@ -83,6 +85,7 @@ def test_the_short_study_meets_every_target(quick):
     assert "| step | nominal | 1 | 0 |" in quick.summary
 
 
+@pytest.mark.slow
 def test_version_0_1s_defaults_miss_the_targets(fmus, tmp_path):
     """The defaults of version 0.1 (Levant's observer, the gradient law, t = 3) on the same
     short study: the mass halved diverges, and so do noise std 1e-4 and 3 samples of delay."""
@@ -130,6 +133,7 @@ def _cli(*args: str) -> tuple[int, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
+@pytest.mark.slow
 def test_cli(fmus, tmp_path):
     code, out, _ = _cli(
         "margins", "--controller", str(fmus[0]), "--plant", str(fmus[1]), "--quick",
@@ -156,7 +160,7 @@ def test_delay_is_the_pure_loops_measurement_delay(fmus):
         loop = simulate_closed_loop(
             MTNController(), HydraulicServo(), StepReference(1.0), 0.02, measurement_delay=d
         )
-        np.testing.assert_allclose(fmu["y"], loop["y"], rtol=0, atol=1e-13)
+        assert_agrees("closed_loop_y", fmu["y"], loop["y"], scale=1.0, label=f"delay {d}")
 
 
 def test_noise_quantisation_and_drive_scale(fmus):

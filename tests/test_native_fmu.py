@@ -1,24 +1,21 @@
 """The native (C99) FMUs: the controller and the plant without Python, FMI 2.0 and FMI 3.0.
 
-What is checked, and the figures measured (gcc 12.2, x86-64 with FMA, OpenBLAS 0.3.31 under
-NumPy 2.4 / SciPy 1.17, Python 3.11):
+What is checked, and what is guaranteed (``tests/agreement.py``):
 
 * back to back with the Python core, the controller open loop fed the same recorded
   ``(y, y_ref)`` sequence (from a pure-Python closed loop, 0.5 s of each scenario here):
-  the differentiator estimates ``z_hat``, the reference ``x_d``, ``e`` and ``nu`` agree bit
-  for bit; ``u``, ``inv_b_hat``, ``a_over_b_hat`` and ``w_norm`` to rounding (the default
-  least-squares law: :data:`TOLERANCE`). The full scenarios, 10 s step and 20 s tracking,
-  open and closed loop (``python -m examples.native_agreement``, the native README's table,
-  :func:`test_native_readme_agreement_figures`): open loop the same, at most 6.4e-13 of
-  the peak (``inv_b_hat``); closed loop ``y`` to 2.5e-14;
+  the differentiator estimates ``z_hat``, the reference ``x_d``, ``e`` and ``nu`` to
+  ``TOLERANCES["observer"]`` (the same operations in the same order: on one Intel Xeon bit
+  for bit, on an AMD EPYC 2.2e-16 of the peak); ``u``, ``inv_b_hat``, ``a_over_b_hat`` and
+  ``w_norm`` to ``TOLERANCES["estimator"]`` (the C Cholesky against LAPACK's dposv). These
+  are two implementations: the tolerances stand on the spread measured over build variants
+  and BLAS kernels (``python benchmarks/spread.py``), with a margin of 100 or more. The full
+  scenarios, open and closed loop: :func:`test_native_readme_agreement_figures`;
 * the same for every option of the core (filter orders, starts, zdot source, prefilter
   orders, external reference, observer input, saturation) and for n = 1, 2, 5;
-* the matrix exponential of the prefilter and of the plant is SciPy's bit for bit up to
-  7 x 7 (prefilter orders 1 .. 6, so the default order n + 1 for every n), see
-  ``controller_fmu/native/src/linalg.c`` for why that matters (with Levant's chattering
-  differentiator a last-bit difference of its input becomes a different trajectory).
-  Orders 7 and 8 differ by a few ulps (normwise at most 1.0e-14);
-* the plant FMU against ``HydraulicServo``: bit for bit, for any step size;
+* the matrix exponential of the prefilter and of the plant against SciPy's, normwise
+  (``controller_fmu/native/src/linalg.c`` says why it follows SciPy's algorithm);
+* the plant FMU against ``HydraulicServo``, for any step size;
 * ``fmpy.validation.validate_fmu`` finds no problem in any of the four FMUs;
 * a C host (``controller_fmu/native/host/fmu_host.c``), compiled here, runs the loop with no
   Python in its process, and under valgrind memcheck reports no error and no leak; the
@@ -26,8 +23,10 @@ NumPy 2.4 / SciPy 1.17, Python 3.11):
   (``test_native_robustness.py``);
 * bad input: the messages are the Python core's, word for word; statuses as the contract
   says; the state is untouched by a refused step;
-* FMU states: get/set and serialise/deserialise continue bit for bit, and the serialised
-  state carries the Python ``ControllerState`` (the core can take over from it).
+* the same binary on both sides, so bit for bit: FMU states (get/set, serialise and
+  deserialise continue exactly), the C host against FMPy driving the same binaries, FMI 2.0
+  against FMI 3.0, instances side by side; the serialised state carries the Python
+  ``ControllerState`` (the core can take over from it, to the tolerances above).
 """
 
 from __future__ import annotations
@@ -47,6 +46,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
+from agreement import TOLERANCES, assert_agrees
 from conftest import SANITIZED_NATIVE
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -100,12 +100,6 @@ CI_SECONDS = 0.5  # the scenarios, shortened for CI
 
 EXACT = [f"z_hat[{i}]" for i in range(1, 5)] + [f"x_d[{i}]" for i in range(1, 5)] + ["e", "nu"]
 CLOSE = ["u", "inv_b_hat", "a_over_b_hat", "w_norm"]
-#: Largest |native - Python| / max|Python| of the CLOSE outputs. The default least-squares
-#: law solves with P + rho I: the C Cholesky and LAPACK's dposv round differently, and the
-#: weakly determined directions of W carry that (measured: 5.2e-12 of the peak, in |W|, over
-#: 0.5 s of each scenario); the gradient law is a plain sum (measured: 9e-16).
-TOLERANCE = 1e-10
-TOLERANCE_GRADIENT = 1e-12
 
 
 # --------------------------------------------------------------------------------------
@@ -323,19 +317,25 @@ def _python_outputs(
 
 
 def _assert_back_to_back(
-    native_out: NDArray, python_out: NDArray, tolerance: float = TOLERANCE
+    native_out: NDArray,
+    python_out: NDArray,
+    estimator: str = "estimator",
+    peaks: NDArray | None = None,
 ) -> dict[str, float]:
+    """Native against Python, each output relative to its peak (``peaks``: of the whole
+    run, where the outputs compared are a part of it): the observer's outputs (``EXACT``)
+    to ``TOLERANCES["observer"]``, the estimator's (``CLOSE``) to ``TOLERANCES[estimator]``."""
     assert native_out.shape == python_out.shape
-    diffs = {}
-    for j, name in enumerate(EXACT + CLOSE):
-        a, b = native_out[:, j], python_out[:, j]
-        peak = float(np.max(np.abs(b)))
-        diffs[name] = float(np.max(np.abs(a - b))) / peak if peak else 0.0
-        if name in EXACT:
-            assert np.array_equal(a, b), (name, diffs[name])
-        else:
-            assert diffs[name] <= tolerance, (name, diffs[name])
-    return diffs
+    return {
+        name: assert_agrees(
+            "observer" if name in EXACT else estimator,
+            native_out[:, j],
+            python_out[:, j],
+            None if peaks is None else float(peaks[j]),
+            label=name,
+        )
+        for j, name in enumerate(EXACT + CLOSE)
+    }
 
 
 # --------------------------------------------------------------------------------------
@@ -427,7 +427,9 @@ def test_controller_back_to_back_with_the_python_core(make, recorded, scenario, 
     native_out = ctrl.run({"y": y, "y_ref": r}, EXACT + CLOSE)
     python_out, core = _python_outputs(y, r)
     _assert_back_to_back(native_out, python_out)
-    # the whole state: the observer and the prefilter bit for bit, the estimator to rounding
+    # the whole state at the end, each block relative to its largest value (the filtered u
+    # to the run's largest u; each estimate z_hat[i] to its own peak over the run: F's last
+    # row has entries of w^n, so the highest derivative's rounding is large in absolute terms)
     state = ControllerState.from_bytes(ctrl.portable_state())
     assert state.structure == core.structure
     ours, theirs = state.vector, core.get_state().vector
@@ -435,13 +437,14 @@ def test_controller_back_to_back_with_the_python_core(make, recorded, scenario, 
         if not size:
             continue
         sl = getattr(core.layout, block)
-        if block in ("zn_f", "zd_f", "prior_f", "z_hat", "x_ref", "eta_prev", "eta_now"):
-            assert np.array_equal(ours[sl], theirs[sl]), block
+        if block == "z_hat":
+            for i, (a, b) in enumerate(zip(ours[sl], theirs[sl], strict=True)):
+                peak = np.max(np.abs(python_out[:, i]))
+                assert_agrees("state", a, b, peak, label=f"z_hat[{i + 1}]")
         else:
-            # the filtered u relative to the largest u of the run, the rest to themselves
             peak = np.max(np.abs(python_out[:, len(EXACT)])) if block == "u_f" else 0.0
             scale = max(np.max(np.abs(theirs[sl])), peak) or 1.0
-            assert np.max(np.abs(ours[sl] - theirs[sl])) <= TOLERANCE * scale, block
+            assert_agrees("state", ours[sl], theirs[sl], scale, label=block)
 
 
 VARIANTS = [
@@ -508,26 +511,32 @@ def test_controller_variants_back_to_back(make, recorded, overrides):
         inputs.update({f"y_ref_der[{i + 1}]": ders[:, i] for i in range(3)})
     native_out = ctrl.run(inputs, EXACT + CLOSE)
     gradient = overrides.get("estimator.law") == "gradient"
-    tolerance = TOLERANCE_GRADIENT if gradient else TOLERANCE
-    _assert_back_to_back(native_out, python_out[:, :-1], tolerance)
+    _assert_back_to_back(
+        native_out, python_out[:, :-1], "estimator_gradient" if gradient else "estimator"
+    )
     if "control.u_max" in overrides:
         assert python_out[:, -1].any()  # the limits were reached
         clipped = python_out[:, -1] == 1.0
+        # where the core clipped, the native u is the same limit: both are the limit itself
         assert np.array_equal(native_out[clipped, len(EXACT)], python_out[clipped, len(EXACT)])
 
 
 @VERSIONS
-def test_plant_steps_bit_for_bit_like_the_python_plant(make, version):
+def test_plant_steps_like_the_python_plant(make, version):
     rng = np.random.default_rng(3)
     plant, reference = make("HydraulicServo", version), HydraulicServo()
     assert plant.initialize() == 0
-    for k, h in enumerate([1e-4] * 300 + [1e-3] * 100 + [2e-2] * 50 + [3.7e-4] * 50):
+    native, python = [], []
+    for h in [1e-4] * 300 + [1e-3] * 100 + [2e-2] * 50 + [3.7e-4] * 50:
         u = 6e-5 * rng.standard_normal()
         plant.set(u=u)
         assert plant.step(0.0, h) == 0
         reference.step(u, h)
-        assert plant.get(["x[1]", "x[2]", "x[3]"]) == reference.state.tolist(), k
-    assert plant.get(["y"]) == [reference.output]
+        native.append(plant.get(["x[1]", "x[2]", "x[3]", "y"]))
+        python.append([*reference.state, reference.output])
+    native_, python_ = np.array(native), np.array(python)
+    for j, name in enumerate(("x[1]", "x[2]", "x[3]", "y")):
+        assert_agrees("plant", native_[:, j], python_[:, j], label=name)
 
 
 def _linalg_library(tmp_path: Path) -> ctypes.CDLL:
@@ -560,25 +569,22 @@ def test_expm_agrees_with_scipy(tmp_path):
         assert dll.linalg_expm(a.shape[0], a.ctypes.data, e.ctypes.data) == 0
         return e
 
-    # the matrices the FMUs use: bit for bit (Pade degrees 3 .. 13, with and without scaling)
+    # the matrices the FMUs use (Pade degrees 3 .. 13, with and without scaling), normwise
     a, b = HydraulicParameters().state_space()
     plant = np.zeros((4, 4))
     plant[:3, :3], plant[:3, 3] = a, b
     for h in (1e-5, 1e-4, 1e-3, 1e-2, 0.1):
-        assert np.array_equal(c_expm(h * plant), expm(h * plant)), h
-    for order in (1, 2, 3, 4, 5, 6):  # the default order n + 1 for n = 1 .. 5 and below
+        assert_agrees("expm", c_expm(h * plant), expm(h * plant), label=f"plant h={h}")
+    # the prefilters: orders 1 .. 8 (the default n + 1 for n = 1 .. 5, and more), w h up to 5
+    for order in range(1, 9):
         for bandwidth in (50.0, 400.0, 5000.0):
             for h in (1e-5, 1e-4, 1e-3):
                 m = _prefilter_exponent(order, bandwidth, h)
-                assert np.array_equal(c_expm(m), expm(m)), (order, bandwidth, h)
-    # larger (prefilters of order 7 and 8, 8 x 8 and 9 x 9): a few units in the last place
-    worst = 0.0
-    for order in (7, 8):
-        for bandwidth in (50.0, 400.0, 5000.0):
-            m = _prefilter_exponent(order, bandwidth, 1e-4)
-            ref = expm(m)
-            worst = max(worst, np.max(np.abs(c_expm(m) - ref)) / np.max(np.abs(ref)))
-    assert worst < 1e-13, worst  # measured 1.0e-14
+                # entries up to w^m h: from order 7 or w h > 0.5 the two roundings part
+                scaled = order > 6 or bandwidth * h > 0.5
+                quantity = "expm_badly_scaled" if scaled else "expm"
+                label = f"prefilter {order}, w h = {bandwidth * h:g}"
+                assert_agrees(quantity, c_expm(m), expm(m), label=label)
 
 
 # --------------------------------------------------------------------------------------
@@ -742,14 +748,17 @@ def test_several_samples_per_communication_step(make, recorded, version):
     ctrl = make("MTNController", version)
     assert ctrl.initialize() == 0
     core = MTNController()
+    native, python = [], []
     for k in range(20):
         ctrl.set(y=y[k], y_ref=r[k])
         assert ctrl.step(k * 5 * H, 5 * H) == 0
         for _ in range(5):
             core.step(y[k], r[k])
-        z = ctrl.get([f"z_hat[{i}]" for i in range(1, 5)])
-        assert z == list(core.outputs.z_hat)
-        assert ctrl.get(["u"])[0] == pytest.approx(core.outputs.u, rel=1e-12, abs=1e-18)
+        native.append(ctrl.get([f"z_hat[{i}]" for i in range(1, 5)] + ["u"]))
+        python.append([*core.outputs.z_hat, core.outputs.u])
+    for j, name in enumerate([*EXACT[:4], "u"]):
+        quantity = "estimator" if name == "u" else "observer"
+        assert_agrees(quantity, np.array(native)[:, j], np.array(python)[:, j], label=name)
     assert ctrl.step(100 * H, 1.5 * H) == DISCARD
     assert ctrl.records[-1][2].endswith(
         f"communication step {1.5 * H!r} s is not a whole number of controller samples "
@@ -772,7 +781,8 @@ def test_tunable_parameters_retune_between_steps(make, recorded, version):
     core.set_parameters(parameters_from_values({**values, "control.k": 3.0}, core.structure))
     native_out = ctrl.run({"y": y[300:600], "y_ref": r[300:600]}, EXACT + CLOSE, 300)
     python_out, _ = _python_outputs(y[300:600], r[300:600], core)
-    _assert_back_to_back(native_out, python_out)
+    whole, _ = _python_outputs(y[:600], r[:600])  # the peaks of the run so far
+    _assert_back_to_back(native_out, python_out, peaks=np.max(np.abs(whole), axis=0))
     # an invalid one: the step is refused, the old parameters stay; fixing it goes on
     ctrl.set(**{"filter.theta": -1.0})
     ctrl.set(y=y[600], y_ref=r[600])
@@ -855,7 +865,10 @@ def test_python_core_continues_from_the_native_state(make, recorded):
     core.set_state(ControllerState.from_bytes(ctrl.portable_state()))
     native_out = ctrl.run({"y": y[1000:1500], "y_ref": r[1000:1500]}, EXACT + CLOSE, 1000)
     python_out, _ = _python_outputs(y[1000:1500], r[1000:1500], core)
-    _assert_back_to_back(native_out, python_out)
+    # relative to the peaks of the whole run: after 0.1 s x_d' is round-off (1e-15 of its
+    # peak), which the two roundings of the prefilter leave at different last bits
+    whole, _ = _python_outputs(y[:1500], r[:1500])
+    _assert_back_to_back(native_out, python_out, peaks=np.max(np.abs(whole), axis=0))
 
 
 def test_instances_are_independent(make, recorded):
@@ -881,6 +894,7 @@ def test_instances_are_independent(make, recorded):
 # --------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_other_order_and_degree_through_main(tmp_path, capsys):
     assert (
         main(["--output-dir", str(tmp_path), "--order", "2", "--degree", "2", "--fmi-version", "2"])
@@ -910,11 +924,9 @@ def test_other_order_and_degree_through_main(tmp_path, capsys):
             o = core.outputs
             python_out.append((*o.z_hat, o.x_d[0], o.x_d[2], o.u, o.w_norm))
         python_out = np.array(python_out)
-        assert np.array_equal(native_out[:, :5], python_out[:, :5])
-        peak = np.max(np.abs(python_out[:, 5:]), axis=0)
-        assert np.all(
-            np.max(np.abs(native_out[:, 5:] - python_out[:, 5:]), axis=0) <= TOLERANCE * peak
-        )
+        for j, name in enumerate(names):
+            quantity = "estimator" if name in CLOSE else "observer"
+            assert_agrees(quantity, native_out[:, j], python_out[:, j], label=name)
     finally:
         ctrl.free()
     assert main(["--output-dir", str(tmp_path), "--order", "9"]) == 1
@@ -940,9 +952,9 @@ def test_smallest_and_largest_order_fmi3(tmp_path, n, t):
             core.step(yk, 1.0)
             python_out.append((*core.outputs.z_hat, core.outputs.u))
         python_out = np.array(python_out)
-        assert np.array_equal(native_out[:, :-1], python_out[:, :-1])
-        peak = np.max(np.abs(python_out[:, -1]))
-        assert np.max(np.abs(native_out[:, -1] - python_out[:, -1])) <= TOLERANCE * peak
+        for j, name in enumerate(names):
+            quantity = "estimator" if name == "u" else "observer"
+            assert_agrees(quantity, native_out[:, j], python_out[:, j], label=name)
     finally:
         ctrl.free()
 
@@ -1030,9 +1042,8 @@ def test_native_and_python_closed_loops_agree(native, hydraulic_step):
         H,
         record_controller=("u", "inv_b_hat"),
     )
-    gap = np.abs(result["y"] - hydraulic_step["y"]).max()
-    assert gap <= 1e-12
-    assert np.abs(result["u"] - hydraulic_step["u"]).max() <= 1e-9 * np.abs(result["u"]).max()
+    gap = assert_agrees("closed_loop_y", result["y"], hydraulic_step["y"], scale=1.0, label="y")
+    assert_agrees("closed_loop", result["u"], hydraulic_step["u"], label="u")
     assert gap <= 1e-8  # the robustness issue's target
 
 
@@ -1040,13 +1051,15 @@ def test_native_readme_agreement_figures(native, hydraulic_step, hydraulic_sine)
     """The native README's agreement table (``python -m examples.native_agreement``), the
     package defaults: open loop and closed loop, both scenarios in full, FMI 2.0 and 3.0.
 
-    Measured here (the README): open loop, the observer, ``x_d`` and ``nu`` bit for bit,
-    the rest at most 6.4e-13 of the peak (``inv_b_hat``, tracking); closed loop, ``y`` to
-    2.5e-14, the rest to 6.3e-12 of the peak. Those are the last bits in which the C
-    Cholesky and LAPACK's ``dposv`` differ, so they depend on the BLAS build and the CPU:
-    asserted at 1e-11 (open loop), 1e-12 (``y``) and 1e-10 (the rest of the closed loop),
-    which a changed computation does not meet (one part in a million of ``control.k``
-    moves ``y`` by 3e-9: ``tests/test_regress.py``)."""
+    The README's figures were measured on one machine (an Intel Xeon: open loop, the
+    observer, ``x_d`` and ``nu`` bit for bit, the rest at most 6.4e-13 of the peak; closed
+    loop, ``y`` to 2.5e-14, the rest to 6.3e-12 of the peak). Those are the last bits in
+    which the C code and NumPy/LAPACK round differently, so they depend on the build, the
+    BLAS kernel and the CPU (on an AMD EPYC the observer differs by 2.2e-16): what is
+    asserted, for the figures measured now and for those the README shows, are the
+    cross-implementation tolerances of ``agreement.TOLERANCES``, which a changed
+    computation does not meet (one part in a million of ``control.k`` moves ``y`` by 3e-9:
+    ``tests/test_regress.py``)."""
     from examples.native_agreement import compared_outputs, scenario_rows, table
 
     found = []
@@ -1058,15 +1071,33 @@ def test_native_readme_agreement_figures(native, hydraulic_step, hydraulic_sine)
         if len(versions) == 2:
             assert [r.figures for r in rows[:2]] == [r.figures for r in rows[2:]]
         open_, closed = rows[:2]
-        for name in compared_outputs(3)[:6]:  # z_hat[1..4], x_d[1], nu
-            assert open_.figures[name] == 0.0, (scenario, name)
-        for name in ("u", "inv_b_hat", "a_over_b_hat", "w_norm"):
-            assert 0.0 < open_.figures[name] <= 1e-11, (scenario, name, open_.figures)
-        assert 0.0 < closed.figures["y"] <= 1e-12, (scenario, closed.figures)
-        assert max(closed.figures.values()) <= 1e-10, (scenario, closed.figures)
+        _check_agreement_figures(open_.figures, closed.figures, compared_outputs(3)[:6])
         found += rows
-    text = table(found)
-    assert "| Unit step response | open loop | 2.0, 3.0 | 0 | (fed) |" in text
+    # the table as the script prints it now, and the README's (one machine's) figures
+    readme = (Path(__file__).resolve().parent.parent / "controller_fmu" / "native" / "README.md")
+    printed = table(found).splitlines()
+    shown = [line for line in readme.read_text("utf-8").splitlines() if line.startswith("| ")]
+    for line in printed[2:]:
+        title = line.split(" | ")[:2]
+        match = [s for s in shown if s.split(" | ")[:2] == title]
+        assert match, line
+        for cells in (line, match[0]):
+            figures = [float(c) for c in cells.strip("| ").split(" | ")[3:] if c != "(fed)"]
+            kind = "open" if "open loop" in cells else "closed"
+            limit = TOLERANCES["estimator" if kind == "open" else "closed_loop"].limit
+            assert max(figures) <= limit, cells
+
+
+def _check_agreement_figures(
+    open_: dict[str, float], closed: dict[str, float], observer: Sequence[str]
+) -> None:
+    """The native README's figures within the cross-implementation tolerances."""
+    for name in observer:  # z_hat[1..4], x_d[1], nu
+        assert open_[name] <= TOLERANCES["observer"].limit, (name, open_)
+    for name in ("u", "inv_b_hat", "a_over_b_hat", "w_norm"):
+        assert open_[name] <= TOLERANCES["estimator"].limit, (name, open_)
+    assert closed["y"] <= TOLERANCES["closed_loop_y"].limit, closed
+    assert max(closed.values()) <= TOLERANCES["closed_loop"].limit, closed
 
 
 def test_serialised_state_sizes(native):

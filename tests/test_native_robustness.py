@@ -85,7 +85,10 @@ def _hostile(
     return {Path(path).name: result for path, result in report.items()}
 
 
-@pytest.fixture(scope="module", params=["release", "sanitized"])
+@pytest.fixture(
+    scope="module",
+    params=["release", pytest.param("sanitized", marks=pytest.mark.slow)],
+)
 def flavour(request) -> tuple[dict[tuple[str, int], Path], dict[str, str] | None]:
     """The native FMUs of one build and the environment a host needs to load them."""
     if request.param == "release":
@@ -287,6 +290,7 @@ def _limit_message(h: float, needed: str, t: float = 0.0) -> str:
 SANITIZED_SELECTION = "back_to_back or host or state or plant_steps or several_samples"
 
 
+@pytest.mark.slow
 def test_native_tests_pass_against_sanitized_builds(sanitized_native_fmus):
     folder = next(iter(sanitized_native_fmus.values())).parent
     env = _asan_environment() | {SANITIZED_NATIVE: str(folder)}
@@ -319,6 +323,7 @@ def fuzzers(tmp_path_factory) -> dict[str, Path]:
     return dict(zip(TARGETS, built, strict=True))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target", list(TARGETS))
 def test_fuzzer_runs_clean(fuzzers, target, tmp_path):
     """libFuzzer from the committed seeds for FUZZ_SECONDS: no crash, no ASan or UBSan
@@ -334,6 +339,7 @@ def test_fuzzer_runs_clean(fuzzers, target, tmp_path):
     assert run.runs > 1000  # measured: 77000 (controller) to 171000 (plant) inputs in 7 s
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target", list(TARGETS))
 def test_fuzz_findings_and_seeds_replay_clean(fuzzers, target):
     """Every input that once crashed a build (``fuzzing/regressions/``), and the seeds."""

@@ -37,6 +37,7 @@ def _reference(scenario: str, approximator: str) -> np.ndarray:
     return np.genfromtxt(REFERENCE / f"{scenario}_{approximator}.csv", delimiter=",", names=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
 @pytest.mark.parametrize("approximator", list(APPROXIMATORS))
 def test_runs_match_the_reference(reproduction, scenario, approximator):
@@ -68,6 +69,7 @@ def test_a_retuned_controller_leaves_the_band(tmp_path):
     assert gap == pytest.approx(9.7188e-3, rel=1e-4)
 
 
+@pytest.mark.slow
 def test_tables_and_figures_are_written(reproduction):
     files = reproduction.files
     for name in ("table1.csv", "table1.md", "table2.csv", "table2.md"):
@@ -78,6 +80,7 @@ def test_tables_and_figures_are_written(reproduction):
     assert "| MTN | 0.038511 | 0.002382 | 0.23825 | 0.03360 |" in table
 
 
+@pytest.mark.slow
 def test_fmu_runs_reproduce_the_tuning_search(reproduction):
     """The search ran the pure-Python loop; the FMUs give the same metrics, which pins the
     tables' figures (the search's table keeps six significant digits)."""
@@ -88,6 +91,7 @@ def test_fmu_runs_reproduce_the_tuning_search(reproduction):
             np.testing.assert_allclose((m.rmse, m.mae, m.mape), expected, rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_ranking_by_the_rule(reproduction):
     """What the README reports: with the rule's picks, the BPNN has the lowest RMSE in both
     scenarios, then the RBF, then the MTN (whose identifying point has the slower prefilter)."""
@@ -96,6 +100,7 @@ def test_ranking_by_the_rule(reproduction):
         assert sorted(rmse, key=rmse.get) == ["bpnn", "rbf", "mtn"], (scenario, rmse)
 
 
+@pytest.mark.slow
 def test_against_the_papers_tables(reproduction):
     """The paper's printed figures, a separate check from the measured ones: from the
     comparison's starting point every method's MAE and MAPE are far below the paper's, the
@@ -112,6 +117,7 @@ def test_against_the_papers_tables(reproduction):
         assert reproduction.metrics[scenario]["mtn"].rmse > PAPER_TABLES[scenario]["mtn"][0]
 
 
+@pytest.mark.slow
 def test_which_methods_identify_the_inverse_gain(reproduction):
     true = 1.0 / HydraulicParameters().f23
     final = {a: reproduction.runs["tracking", a]["inv_b_hat"][-1] / true for a in APPROXIMATORS}

@@ -162,6 +162,7 @@ def test_tuning_is_validated_on_construction():
     assert params == MTNParameters().replace(tuning.values)
 
 
+@pytest.mark.slow
 def test_search_runs_and_round_trips_through_the_table(tmp_path):
     """The whole MTN grid, shortened to 20 ms per scenario, in this process."""
     points = tune_paper.search(["mtn"], workers=1, stop_times={"step": 0.02, "tracking": 0.02})

@@ -1,13 +1,12 @@
 """``mtn-fmu regress``: shipped scenarios pass, a changed controller fails, bad files exit 2.
 
 The shipped CI variants (``scenarios/ci``, 0.5-2.1 s each) run in full; the real 10 s and
-20 s scenario files are checked for shape here and run only with ``MTN_FMU_FULL_SCENARIOS=1``
-(about 25 s), as the README of ``scenarios/`` says.
+20 s scenario files are checked for shape here and run in full by the slow tests
+(``python -m pytest -m slow``, about 25 s), as the README of ``scenarios/`` says.
 """
 
 from __future__ import annotations
 
-import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -87,10 +86,7 @@ def test_shipped_scenario_files_are_consistent():
         assert load_scenario(path).sweep is not None, path
 
 
-@pytest.mark.skipif(
-    os.environ.get("MTN_FMU_FULL_SCENARIOS") != "1",
-    reason="the 10 s / 20 s scenarios take ~25 s: set MTN_FMU_FULL_SCENARIOS=1",
-)
+@pytest.mark.slow  # the 10 s / 20 s scenarios: about 25 s
 def test_full_scenarios_pass(tmp_path, capsys):
     code, out, err = _regress(capsys, str(SCENARIOS), "--report-dir", str(tmp_path))
     assert code == 0, out + err
@@ -289,7 +285,8 @@ def _scenario_figures(paths, built_fmus, native_fmus):
 
 
 def _check_bands(found, smallest: dict[str, dict[str, float]]) -> None:
-    """As shipped: equal to the golden; round-off: at most 1e-3 of a band (measured: 3.5e-4)
+    """As shipped and round-off: at most 1e-3 of a band (measured: as shipped 0 on the
+    machine that wrote the golden files, 3.7e-5 of a band on another CPU; round-off 3.5e-4)
     and every scenario passes; each change fails every scenario through every signal, by
     the pinned smallest deviations (relative 1e-6; the 1-ppm change 1e-4: the round-off,
     3e-14 in y, is 1e-5 of its 3e-9)."""
@@ -297,9 +294,9 @@ def _check_bands(found, smallest: dict[str, dict[str, float]]) -> None:
 
     round_off = {c.label for c in ROUND_OFF}
     for m in found:
-        if m.change == "as shipped":
-            assert not any(m.deviations.values()), m
-        elif m.change in round_off:
+        if m.change == "as shipped" or m.change in round_off:
+            # the golden files were written on one machine: another CPU, BLAS kernel or
+            # compiler moves the last bits (the spread of benchmarks/spread.py), not a band
             assert all(d <= 1e-3 * m.bands[s] for s, d in m.deviations.items()), m
         else:
             assert m.outside == tuple(m.deviations), m  # every signal fails
@@ -320,6 +317,7 @@ def _readme_lines(text: str) -> None:
         assert line in readme, line
 
 
+@pytest.mark.slow
 def test_scenario_readme_figures_ci(built_fmus, native_fmus):
     """``scenarios/README.md``'s figures of the CI variants: the metrics as shipped
     (relative 1e-6; the round-off moves them by 2.6e-8 at most), the golden bands against
@@ -373,10 +371,7 @@ FULL_SMALLEST = {
 }  # fmt: skip
 
 
-@pytest.mark.skipif(
-    os.environ.get("MTN_FMU_FULL_SCENARIOS") != "1",
-    reason="the full scenarios' figures take ~2 min: set MTN_FMU_FULL_SCENARIOS=1",
-)
+@pytest.mark.slow  # the full scenarios' figures: about 2 min
 def test_scenario_readme_figures_full(built_fmus, native_fmus):
     """The same for the full scenarios. ``paper_step``'s u ripple (1.5e-13, the steady
     state of a smooth loop) is round-off: the round-off runs move it by 2e-3 of itself,

@@ -15,15 +15,16 @@ What is checked, and the figures measured (Debian 12: MinGW-w64 10 with gcc 12.2
   DLLs with ``LoadLibrary``: its checks pass (state save/restore and serialisation bit for
   bit, a NaN measurement discarded) and its metrics agree with the same host on Linux:
   RMSE to 2.6e-16 relative, MAE and MAPE to 5.1e-13 relative, the final ``y`` to 1.5e-14
-  (asserted: 1e-12, 1e-10, 1e-12). MinGW-w64's ``pow`` and ``exp`` round some arguments
-  differently from glibc's (``benchmarks/bench_windows.py`` counts them: at most 1 ulp);
-  the default design is smooth, so those last bits stay last bits. (The preset
+  (asserted: the tolerances ``windows_metrics`` and ``windows_final_y`` of
+  ``tests/agreement.py``, which say what they stand on). MinGW-w64's ``pow`` and ``exp``
+  round some arguments differently from glibc's (``benchmarks/bench_windows.py`` counts
+  them: at most 1 ulp); the default design is smooth, so those last bits stay last bits. (The preset
   ``levant-v0.1``, ``bench_windows.py --preset levant-v0.1``: its chattering observer turns
   the first of them into a different trajectory, RMSE 9.2e-9, MAE 1.5e-4 relative, final
   y 5.5e-5.) The Linux figures are the native README's (``bench_windows.py`` prints its
   table): RMSE 0.027113073951464027, MAE 0.0010135009958688326, final y
-  1.0000000711762276, pinned at 1e-6 relative (RMSE, MAE) and 1e-12 absolute (final y,
-  70 times the platforms' spread).
+  1.0000000711762276, pinned at 1e-6 relative (RMSE, MAE) and 1e-10 absolute (final y,
+  far above the spread of builds and kernels, ``tests/agreement.py``).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from agreement import assert_agrees
 from fmpy.validation import validate_fmu
 from tools import missing, require_program
 
@@ -51,16 +53,15 @@ from mtn_fmu import StepReference
 from mtn_fmu.cosim import cosimulate
 from mtn_fmu.paper import PAPER_TABLES, SCENARIOS
 
+#: Wine and the win64 builds take minutes: the long tests (`python -m pytest -m slow`).
+pytestmark = pytest.mark.slow
+
 H = SCENARIOS["step"].step_size
 STEPS = round(SCENARIOS["step"].stop_time / H)  # the full 10 s
 IDENTIFIERS = ("MTNController", "HydraulicServo")
 VERSIONS = (2, 3)
 ALLOWED_IMPORTS = {"KERNEL32.dll", "msvcrt.dll"}
 
-# agreement of the Windows run (under Wine) with the Linux run; measured in the docstring
-RMSE_AGREEMENT = 1e-12
-MAE_AGREEMENT = 1e-10
-FINAL_Y_AGREEMENT = 1e-12
 
 
 def _mingw() -> None:
@@ -211,12 +212,10 @@ def test_fmi2_and_fmi3_give_the_same_loop_on_each_platform(linux_run, windows_ru
 def test_windows_metrics_agree_with_linux(linux_run, windows_run):
     for linux, windows in zip(linux_run.loops, windows_run[0].loops, strict=True):
         lm, wm = linux.metrics, windows.metrics
-        assert abs(wm.rmse - lm.rmse) <= RMSE_AGREEMENT * lm.rmse
-        assert abs(wm.mae - lm.mae) <= MAE_AGREEMENT * lm.mae
-        assert abs(wm.mape - lm.mape) <= MAE_AGREEMENT * lm.mape
-        assert abs(windows.final_y - linux.final_y) <= FINAL_Y_AGREEMENT
-        # a different libm, so not bit for bit: the comparison is not vacuous
-        assert (windows.final_y, wm) != (linux.final_y, lm)
+        # another libm (msvcrt's under Wine), so a cross-implementation tolerance
+        for field in ("rmse", "mae", "mape"):
+            assert_agrees("windows_metrics", getattr(wm, field), getattr(lm, field), label=field)
+        assert_agrees("windows_final_y", windows.final_y, linux.final_y, 1.0, label="final y")
 
 
 def test_linux_host_metrics_are_the_projects(linux_run, native_fmus):
@@ -236,7 +235,7 @@ def test_linux_host_metrics_are_the_projects(linux_run, native_fmus):
     # the native README's table (benchmarks/bench_windows.py)
     assert got.rmse == pytest.approx(0.027113073951464027, rel=1e-6)
     assert got.mae == pytest.approx(0.0010135009958688326, rel=1e-6)
-    assert linux_run.loops[0].final_y == pytest.approx(1.0000000711762276, abs=1e-12)
+    assert linux_run.loops[0].final_y == pytest.approx(1.0000000711762276, abs=1e-10)
 
 
 def test_an_incomplete_host_report_is_refused():

@@ -35,6 +35,7 @@ import argparse
 import dataclasses
 import hashlib
 import math
+import os
 import platform
 import re
 import shutil
@@ -222,7 +223,48 @@ def _machine() -> str:
     return "x86_64" if machine in ("x86_64", "amd64") else machine
 
 
-#: Linux x86-64 with the system compiler: the flags above, bit for bit with the Python core.
+#: Other compiler settings of the linux64 binaries: ``{name: (compiler, flags removed,
+#: flags added)}``. Not for release: they measure how far the results move between builds
+#: (``benchmarks/spread.py``), which the tests' cross-implementation tolerances must exceed.
+#: ``MTN_FMU_NATIVE_VARIANT=<name>`` in the environment builds :data:`LINUX64` so (read once,
+#: when this module is imported), e.g. for a test run of the agreement tests.
+BUILD_VARIANTS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
+    "release": ("cc", (), ()),
+    # (at -O0 gcc 12 warns of a deliberate snprintf truncation that -O2 proves bounded)
+    "O0": ("cc", ("-O2",), ("-O0", "-Wno-format-truncation")),
+    "O3": ("cc", ("-O2",), ("-O3",)),
+    "march-native": ("cc", (), ("-march=native",)),
+    # fused multiply-adds wherever the compiler likes (x86-64-v3 has FMA)
+    "fma-contract": ("cc", ("-ffp-contract=off",), ("-march=x86-64-v3", "-ffp-contract=fast")),
+    "clang": ("clang", (), ()),
+    "clang-O3-native-fma": (
+        "clang",
+        ("-O2", "-ffp-contract=off"),
+        ("-O3", "-march=native", "-ffp-contract=fast"),
+    ),
+}
+
+#: The environment variable that selects a :data:`BUILD_VARIANTS` entry.
+BUILD_VARIANT_ENV = "MTN_FMU_NATIVE_VARIANT"
+
+
+def _build_variant(base: Platform) -> Platform:
+    """``base`` with the compiler settings of ``$MTN_FMU_NATIVE_VARIANT`` (default as is)."""
+    name = os.environ.get(BUILD_VARIANT_ENV, "")
+    if not name:
+        return base
+    if name not in BUILD_VARIANTS:
+        raise ValueError(
+            f"{BUILD_VARIANT_ENV}={name!r} is not a build variant "
+            f"(one of {', '.join(BUILD_VARIANTS)})"
+        )
+    compiler, removed, added = BUILD_VARIANTS[name]
+    flags = tuple(f for f in base.cflags if f not in removed) + added
+    return dataclasses.replace(base, compiler=compiler, cflags=flags)
+
+
+#: Linux x86-64 with the system compiler and the flags above (or a build variant, see
+#: :data:`BUILD_VARIANTS`).
 LINUX64 = Platform(
     name="linux64",
     fmi3_folder="x86_64-linux",
@@ -235,6 +277,7 @@ LINUX64 = Platform(
     package="gcc",
     build_os="linux",
 )
+LINUX64 = _build_variant(LINUX64)
 
 #: Windows x64, cross-compiled with MinGW-w64 against msvcrt.dll. The same flags but
 #: ``-fPIC`` and ``-fvisibility`` (a DLL exports what is declared ``__declspec(dllexport)``,
