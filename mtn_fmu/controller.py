@@ -3,7 +3,9 @@
 One sample of :meth:`MTNController.step` runs, in this order, for the sample time
 ``t_k = k h``:
 
-1. the reference ``x_d .. x_d^(n)`` from the prefilter (or external derivatives);
+1. the reference ``x_d .. x_d^(n)`` from the prefilter (or external derivatives), fed by
+   ``y_ref`` or, with ``reference.max_rate`` or ``reference.max_accel`` set, by ``y_ref``
+   shaped to those limits (:mod:`mtn_fmu.shaping`);
 2. the MTN regressor ``eta(z_hat / sigma)`` at the differentiator's estimate (9)-(11);
 3. the low-pass filters of (16)-(18), ``Psi_theta`` of (19) and ``F`` (20);
 4. ``P`` and ``Q`` (21) and the estimation error ``S = P W_hat - Q`` (24);
@@ -15,7 +17,7 @@ One sample of :meth:`MTNController.step` runs, in this order, for the sample tim
 6. the composite adaptive law (43) as ``dW/dt = Gamma (Phi nu_hat - beta_s S)``, by one
    explicit Euler step (the paper's discrete ``Delta W = -Step (beta S - Phi nu)`` with
    ``Step = h Gamma``);
-7. the differentiator (8) and the prefilter advance with the new samples.
+7. the differentiator (8), the shaping and the prefilter advance with the new samples.
 
 Discretisation
 --------------
@@ -70,6 +72,8 @@ from mtn_fmu.differentiator import (
 )
 from mtn_fmu.errors import ControllerDivergedError, NonFiniteInputError
 from mtn_fmu.parameters import ControllerStructure, MTNParameters, hurwitz_from_pole
+from mtn_fmu.shaping import STATE_SIZE as SHAPE_STATE
+from mtn_fmu.shaping import TrajectoryShaper
 
 __all__ = ["ControllerOutput", "ControllerState", "MTNController", "StateLayout"]
 
@@ -118,6 +122,7 @@ class StateLayout:
             ("prior_f", m),
             ("z_hat", self.n + 1),
             ("x_ref", self.ref_order),
+            ("shape", SHAPE_STATE),
             ("eta_f", m * nn),
             ("eta_prev", nn),
             ("eta_now", nn),
@@ -138,7 +143,7 @@ class StateLayout:
     @property
     def scalar_end(self) -> int:
         """End of the scalar part (head, filter scalars, observer and prefilter)."""
-        return self.x_ref.stop
+        return self.shape.stop
 
     @property
     def size(self) -> int:
@@ -152,7 +157,7 @@ class ControllerState:
     structure: ControllerStructure
     vector: NDArray[np.float64]
 
-    MAGIC = b"MTNS3\x00"
+    MAGIC = b"MTNS4\x00"  #: 4: the shaping's state after the prefilter's
     HEADER = 12  #: bytes after the magic: n, t, centres, hidden, approximator (8)
 
     def to_bytes(self) -> bytes:
@@ -301,6 +306,8 @@ class MTNController:
         self._ref_bd = bd[:, 0].tolist()
         self._ref_row = a_mat[-1].tolist()
         self._ref_in = float(w**m)
+        shaper = TrajectoryShaper(p.reference.max_rate, p.reference.max_accel, h)
+        self._shaper = shaper if shaper.active else None
 
     def _bind_views(self) -> None:
         lay, s = self.layout, self._state
@@ -456,6 +463,9 @@ class MTNController:
                 raise NonFiniteInputError(f"non-finite y_ref derivatives: {ders!r}")
         head = self._read_head(y, y_ref)
         x_ref = head[self._sl["x_ref"]]
+        # the prefilter's input over the sample: y_ref, or y_ref shaped to the limits
+        shape = self._sl["shape"]
+        ref_in = head[shape.start] if self._shaper is not None else y_ref
 
         # 1. reference x_d .. x_d^(n)
         if self._external_ref:
@@ -463,7 +473,7 @@ class MTNController:
         elif self._ref_order > n:
             x_d = x_ref[: n + 1]
         else:
-            top = self._ref_in * y_ref
+            top = self._ref_in * ref_in
             for c, xv in zip(self._ref_row, x_ref, strict=True):
                 top += c * xv
             x_d = [*x_ref, top]
@@ -506,12 +516,17 @@ class MTNController:
         w_norm = self._adapt_on_s()
         w_norm = self._project(eta, w_norm)
 
-        # 7. prefilter advances with y_ref
+        # 7. prefilter advances with its input; the shaping with y_ref (without limits its
+        # state follows y_ref, so that setting a limit while running starts from there)
         if not self._external_ref:
             head[self._sl["x_ref"]] = [
-                sum(map(mul, row, x_ref), b * y_ref)
+                sum(map(mul, row, x_ref), b * ref_in)
                 for row, b in zip(self._ref_ad, self._ref_bd, strict=True)
             ]
+            if self._shaper is not None:
+                head[shape] = self._shaper.step(*head[shape], y_ref)
+            else:
+                head[shape] = [y_ref, 0.0, y_ref]
         self._commit(head, diff_input, z_int, z, eta, u, saturated)
         self._out = ControllerOutput(
             u,
@@ -585,6 +600,7 @@ class MTNController:
             n = self.structure.n
             start = y if self._start_from_y else y_ref
             head[self._sl["x_ref"]] = [start] + [0.0] * (self._ref_order - 1)
+            head[self._sl["shape"]] = [start, 0.0, y_ref]
             first = y - start if self._observe_error else y
             head[self._sl["z_hat"]] = [first] + [0.0] * n
         return head

@@ -245,11 +245,40 @@ class ReferenceParameters:
         "Initial prefilter output: 'measurement' (the first y, no initial error) or "
         "'reference' (the first y_ref)",
     )
+    max_rate: float = _param(
+        0.0,
+        "Bound on the rate of the shaped reference that feeds the prefilter "
+        "(mtn_fmu.shaping); 0: no limit",
+        "y/s",
+    )
+    max_accel: float = _param(
+        0.0,
+        "Bound on the acceleration of the shaped reference that feeds the prefilter "
+        "(mtn_fmu.shaping); 0: no limit (with max_rate > 0: a rate limiter)",
+        "y/s^2",
+    )
 
     def __post_init__(self) -> None:
         _choice("reference.mode", self.mode, ("filter", "external"))
         _finite_positive("reference.bandwidth", self.bandwidth)
         _choice("reference.start", self.start, ("measurement", "reference"))
+        for name in ("max_rate", "max_accel"):
+            value = getattr(self, name)
+            _require(
+                isinstance(value, (int, float, np.floating))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+                and value >= 0,
+                f"reference.{name}",
+                "must be a finite number >= 0 (0: no limit)",
+                value,
+            )
+            _require(
+                value == 0 or self.mode == "filter",
+                f"reference.{name}",
+                "shapes the filtered reference: it must be 0 with reference.mode 'external'",
+                value,
+            )
         if self.order is not None:
             _require(
                 isinstance(self.order, int) and 1 <= self.order <= 8,

@@ -1,0 +1,221 @@
+"""Derivative-limited shaping of the reference: a rate- and acceleration-limited filter.
+
+A linear prefilter ``w^m/(s + w)^m`` slow enough that a step of ``y_step`` keeps ``u``
+within its limits lags every slow reference as well. The shaping here bounds the
+reference's derivatives instead of its bandwidth: the commanded ``y_ref`` goes first
+through a discrete-time nonlinear second-order filter whose output ``x_s`` has
+``|x_s'| <= max_rate`` and ``|x_s''| <= max_accel``, then through the prefilter at a high
+bandwidth, which turns ``x_s`` into the smooth ``x_d .. x_d^(n)`` the control law needs.
+
+The filter is the discrete-time variable-structure filter of Zanasi, Guarino Lo Bianco and
+Tonielli, "Nonlinear filters for the generation of smooth trajectories", Automatica 36
+(2000) 439-448 (also Biagiotti and Melchiorri, *Trajectory Planning for Automatic Machines
+and Robots*, 2008, Sec. 4.5): per sample it picks the acceleration ``a_k`` in
+``[-max_accel, max_accel]`` of the discrete minimum-time approach to the reference (a
+sliding surface of the sampled double integrator), held over ``[t_k, t_{k+1})``, so that
+
+    v_{k+1} = v_k + h a_k,        x_{k+1} = x_k + h (v_k + v_{k+1}) / 2
+
+is exact at the samples for the piecewise-constant acceleration. A step is followed with
+the minimum-time rest-to-rest profile (bang-bang, or trapezoidal in velocity) and without
+overshoot; a reference whose rate and acceleration are within the limits is followed with
+a lag of a few samples. The reference's rate is estimated by the backward difference
+``(r_k - r_{k-1}) / h`` (the filter's own state keeps ``r_{k-1}``).
+
+Departure from the paper: the velocity limit is applied by clipping ``a_k`` so that
+``|v_{k+1}| <= max_rate`` (the paper switches the acceleration off once
+``|v| > max_rate - h max_accel``, which leaves the cruise up to ``h max_accel`` below the
+limit); ``max_accel`` is used up to ``max_rate / h`` (a larger value cannot act within a
+sample).
+
+With ``max_accel = 0`` and ``max_rate > 0`` the filter is a plain rate limiter
+(``x_{k+1} = x_k + clip(r_k - x_k, +-h max_rate)``); with both 0 the controller does not
+shape at all.
+
+Bounds on what the prefilter makes of it: for the critically damped ``w^m/(s + w)^m``
+(a non-negative impulse response ``g`` of unit area), ``x_d^(j) = g * x_s^(j)``, so
+``|x_d'| <= max_rate`` and ``|x_d''| <= max_accel``; the higher derivatives are
+``x_d^(j) = g^(j-2) * x_s''``, bounded by ``||g^(j-2)||_1 max_accel``, where
+``||g^(i)||_1 = c_{m,i} w^i`` (:func:`derivative_bounds`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "TrajectoryShaper",
+    "derivative_bounds",
+    "impulse_response_norms",
+    "minimum_time",
+]
+
+#: Size of the filter's state in the controller's state vector: x_s, v_s, r_{k-1}.
+STATE_SIZE = 3
+
+
+def _check_limit(name: str, value: float) -> None:
+    if not (
+        isinstance(value, (int, float, np.floating))
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+        and value >= 0
+    ):
+        raise ValueError(f"{name} must be a finite number >= 0 (0: no limit), got {value!r}")
+
+
+@dataclass(frozen=True)
+class TrajectoryShaper:
+    """The rate- and acceleration-limited filter for one sample time.
+
+    Parameters
+    ----------
+    max_rate : float
+        Bound on ``|x_s'|`` in units of y per second; 0: no bound.
+    max_accel : float
+        Bound on ``|x_s''|`` in units of y per second squared; 0: no bound (then the
+        filter is a rate limiter).
+    sample_time : float
+        The sample time ``h`` (s).
+
+    Examples
+    --------
+    >>> shaper = TrajectoryShaper(max_rate=1.0, max_accel=10.0, sample_time=1e-3)
+    >>> x, v = shaper.run([1.0] * 2000, start=0.0)
+    >>> bool(abs(x[-1] - 1.0) < 1e-12 and x.max() <= 1.0 and abs(np.diff(v)).max() <= 1e-2)
+    True
+    """
+
+    max_rate: float = 0.0
+    max_accel: float = 0.0
+    sample_time: float = 1e-4
+
+    def __post_init__(self) -> None:
+        _check_limit("reference.max_rate", self.max_rate)
+        _check_limit("reference.max_accel", self.max_accel)
+        h = self.sample_time
+        if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
+            raise ValueError(f"sample_time must be a finite number > 0, got {h!r}")
+
+    @property
+    def active(self) -> bool:
+        """Whether the filter shapes anything (a limit is set)."""
+        return self.max_rate > 0 or self.max_accel > 0
+
+    def start(self, x0: float, r0: float) -> list[float]:
+        """The state at rest at ``x0`` with the reference ``r0`` (no reference rate yet)."""
+        return [float(x0), 0.0, float(r0)]
+
+    def step(self, x: float, v: float, r_prev: float, r: float) -> list[float]:
+        """One sample: the state ``[x, v, r_{k-1}]`` at ``t_k`` and the reference ``r_k``;
+        returns the state at ``t_{k+1}`` (``x_s`` and ``x_s'`` there, and ``r_k``)."""
+        h = self.sample_time
+        rate, accel = self.max_rate, self.max_accel
+        if accel <= 0.0:
+            if rate <= 0.0:  # no limit: the output is the reference itself
+                return [r, (r - r_prev) / h, r]
+            dx = min(max(r - x, -rate * h), rate * h)
+            return [x + dx, dx / h, r]
+        if rate > 0.0:
+            accel = min(accel, rate / h)
+        # Zanasi et al. (2000): normalised errors and the sliding surface of the sampled
+        # double integrator; m counts the samples of the discrete braking
+        e = (x - r) / accel
+        e_dot = (v - (r - r_prev) / h) / accel
+        z = (e / h + 0.5 * e_dot) / h
+        z_dot = e_dot / h
+        m = math.floor(0.5 * (1.0 + math.sqrt(1.0 + 8.0 * abs(z))))
+        sign_z = 1.0 if z > 0 else -1.0 if z < 0 else 0.0
+        sigma = z_dot + z / m + 0.5 * (m - 1) * sign_z
+        a = -accel * min(max(sigma, -1.0), 1.0)
+        if rate > 0.0:
+            # the velocity limit: no acceleration beyond +-max_rate at the next sample
+            a = min(max(a, (-rate - v) / h), (rate - v) / h)
+            a = min(max(a, -accel), accel)
+        v_next = v + h * a
+        return [x + 0.5 * h * (v + v_next), v_next, r]
+
+    def run(
+        self, reference: ArrayLike, start: float | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Filter a sampled reference offline: ``x_s`` and ``x_s'`` at every sample.
+
+        ``start`` is the output at ``t_0`` (default: the first reference value); the
+        output at ``t_k`` depends on the reference up to ``t_{k-1}``.
+        """
+        r = np.asarray(reference, dtype=float)
+        state = self.start(r[0] if start is None else start, r[0])
+        xs, vs = np.empty(len(r)), np.empty(len(r))
+        for k, rk in enumerate(r.tolist()):
+            xs[k], vs[k] = state[0], state[1]
+            state = self.step(*state, rk)
+        return xs, vs
+
+
+def minimum_time(distance: float, max_rate: float, max_accel: float) -> float:
+    """Time of the continuous minimum-time rest-to-rest move over ``distance`` with
+    ``|v| <= max_rate`` and ``|a| <= max_accel`` (0: no bound on that one; not both)."""
+    d = abs(distance)
+    if max_accel <= 0:
+        if max_rate <= 0:
+            raise ValueError("minimum_time needs max_rate or max_accel > 0")
+        return d / max_rate
+    if max_rate <= 0 or d <= max_rate**2 / max_accel:
+        return 2.0 * math.sqrt(d / max_accel)  # triangular velocity
+    return d / max_rate + max_rate / max_accel  # trapezoidal velocity
+
+
+def impulse_response_norms(order: int, samples: int = 200_001) -> tuple[float, ...]:
+    """``c_{m,i} = ||g^(i)||_1 / w^i`` for ``i = 0 .. m-1`` of ``g`` the impulse response
+    of ``w^m/(s + w)^m`` (independent of ``w``); ``c_{m,0} = 1``.
+
+    ``g(t) = w (w t)^(m-1) e^(-w t) / (m-1)!``; its derivatives are polynomials times
+    ``e^(-w t)``, integrated here on a fine grid of ``w t`` in ``[0, 40 + 4 m]``.
+    """
+    if not (isinstance(order, int) and order >= 1):
+        raise ValueError(f"order must be an integer >= 1, got {order!r}")
+    tau = np.linspace(0.0, 40.0 + 4.0 * order, samples)
+    # g_1(tau) = tau^(m-1) e^-tau / (m-1)! as the polynomial p times e^-tau; d/dtau of
+    # p e^-tau is (p' - p) e^-tau
+    poly = np.polynomial.Polynomial([0.0] * (order - 1) + [1.0 / math.factorial(order - 1)])
+    weight = np.exp(-tau)
+    out = []
+    for _ in range(order):
+        values = np.abs(poly(tau)) * weight
+        out.append(float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(tau))))
+        poly = poly.deriv() - poly
+    return tuple(out)
+
+
+def derivative_bounds(
+    max_rate: float, max_accel: float, bandwidth: float, order: int, n: int
+) -> tuple[float, ...]:
+    """Bounds on ``|x_d'| .. |x_d^(n)|`` for the shaped reference through the prefilter
+    ``w^m/(s + w)^m`` (``w = bandwidth``, ``m = order >= n``), in continuous time; ``inf``
+    where no limit bounds that derivative.
+
+    With an acceleration limit ``A``: ``|x_d'| <= V`` (``inf`` without a rate limit),
+    ``|x_d''| <= A`` and ``|x_d^(j)| <= c_{m,j-2} w^(j-2) A``; with a rate limit ``V``
+    only: ``|x_d^(j)| <= c_{m,j-1} w^(j-1) V`` (:func:`impulse_response_norms`). Both
+    hold because ``g^(i)(0) = 0`` for ``i < m - 1``, so ``x_d^(j) = g^(i) * x_s^(j-i)``.
+    The sampled controller (the shaped staircase into the zero-order-hold prefilter) stays
+    within a factor ``1 + w h`` of them (``tests/test_shaping.py``).
+    """
+    _check_limit("reference.max_rate", max_rate)
+    _check_limit("reference.max_accel", max_accel)
+    if not (isinstance(n, int) and 1 <= n <= order):
+        raise ValueError(f"n must be an integer in 1..order, got {n!r}")
+    norms = impulse_response_norms(order)
+    bounds = []
+    for j in range(1, n + 1):
+        if max_accel > 0 and j >= 2:
+            bounds.append(norms[j - 2] * bandwidth ** (j - 2) * max_accel)
+        elif max_rate > 0:
+            bounds.append(norms[j - 1] * bandwidth ** (j - 1) * max_rate)
+        else:
+            bounds.append(math.inf)
+    return tuple(bounds)
