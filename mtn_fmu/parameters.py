@@ -247,14 +247,14 @@ class ReferenceParameters:
     )
     max_rate: float = _param(
         0.0,
-        "Bound on the rate of the shaped reference that feeds the prefilter "
+        "Bound on the rate (in y/s) of the shaped reference that feeds the prefilter "
         "(mtn_fmu.shaping); 0: no limit",
         "y/s",
     )
     max_accel: float = _param(
         0.0,
-        "Bound on the acceleration of the shaped reference that feeds the prefilter "
-        "(mtn_fmu.shaping); 0: no limit (with max_rate > 0: a rate limiter)",
+        "Bound on the acceleration (in y/s^2) of the shaped reference that feeds the "
+        "prefilter (mtn_fmu.shaping); 0: no limit (with max_rate > 0: a rate limiter)",
         "y/s^2",
     )
 

@@ -232,3 +232,85 @@ def test_limits_set_while_running_start_from_the_reference():
     assert abs(x0[0] - before) <= 1e-6
     assert np.max(np.abs(np.diff(x0))) <= 1.0 * H * (1 + 1e-6)
     assert x0[-1] == pytest.approx(1.3, abs=1e-3)
+
+
+# -- the Python FMU in-process -----------------------------------------------------------------
+
+LIMITS = {"reference.max_rate": 5.0, "reference.max_accel": 200.0}
+
+
+def _slave(**values):
+    from controller_fmu.controller_slave import MTNControllerSlave
+
+    slave = MTNControllerSlave(instance_name="test")
+    for name, value in values.items():
+        slave.values[slave.vr[name]] = value
+    slave.exit_initialization_mode()
+    return slave
+
+
+def _slave_run(slave, y_ref: float, start: int, steps: int) -> list[float]:
+    vr = slave.vr
+    out = []
+    for k in range(start, start + steps):
+        slave.set_real([vr["y"], vr["y_ref"]], [0.0, y_ref])
+        assert slave.do_step(k * H, H)
+        out.append(slave.get_real([vr["u"], vr["x_d[1]"], vr["x_d[2]"], vr["x_d[3]"]]))
+    return out
+
+
+def test_fmu_table_has_the_limits_as_tunable_parameters():
+    from controller_fmu.variables import controller_spec, parameter_values
+
+    table = {v.name: v for v in controller_spec().variables}
+    for name in LIMITS:
+        var = table[name]
+        assert (var.causality, var.variability, var.type, var.start) == (
+            "parameter",
+            "tunable",
+            "Real",
+            0.0,
+        )
+    params = MTNParameters().replace(LIMITS)
+    assert parameter_values(params, changed=True) == LIMITS
+
+
+def test_fmu_shapes_like_the_core():
+    slave = _slave(**LIMITS)
+    core = MTNController(params=MTNParameters().replace(LIMITS))
+    got = _slave_run(slave, 1.0, 0, 800)
+    expected = []
+    for _ in range(800):
+        u = core.step(0.0, 1.0)
+        expected.append([u, *core.outputs.x_d[:3]])
+    assert got == expected
+    assert got[-1][2] == pytest.approx(5.0, rel=1e-6)  # cruising at max_rate
+
+
+def test_fmu_limits_tuned_between_steps_and_refused_when_invalid():
+    slave = _slave()
+    vr = slave.vr
+    _slave_run(slave, 0.0, 0, 100)
+    slave.set_real([vr["reference.max_rate"]], [2.0])
+    rates = [row[2] for row in _slave_run(slave, 1.0, 100, 3000)]
+    assert max(rates) == pytest.approx(2.0, rel=1e-6)
+    slave.set_real([vr["reference.max_accel"]], [-1.0])
+    assert not slave.do_step(3100 * H, H)
+    assert "reference.max_accel" in slave.log_queue[-1].msg
+    # the old limits stay until a valid value comes
+    slave.set_real([vr["reference.max_accel"]], [0.0])
+    assert slave.do_step(3100 * H, H)
+    bad = _slave(**{"reference.max_rate": math.nan})
+    assert "reference.max_rate" in bad.failure
+
+
+def test_fmu_state_carries_the_shaping():
+    from controller_fmu.controller_slave import MTNControllerSlave
+
+    slave = _slave(**LIMITS)
+    _slave_run(slave, 1.0, 0, 150)
+    state = slave._get_fmu_state()
+    first = _slave_run(slave, 1.0, 150, 200)
+    other = _slave(**LIMITS)
+    other._set_fmu_state(MTNControllerSlave._fmu_state_from_bytes(state))
+    assert _slave_run(other, 1.0, 150, 200) == first
