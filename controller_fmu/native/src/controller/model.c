@@ -10,7 +10,8 @@
  *   products, matrix-vector products and rank-one updates), plain loops: OpenBLAS's fused
  *   and SIMD summation order is not reproduced, and need not be, the differences stay at
  *   the last bits (see below);
- * - the reference prefilter is discretised by linalg_zoh (see linalg.c).
+ * - the reference prefilter is discretised by linalg_zoh (see linalg.c);
+ * - the reference shaping is mtn_fmu/shaping.py's TrajectoryShaper.step (shape_step).
  *
  * The sign function of the differentiator makes the chattering trajectory depend on the
  * last bit of its input: the observer state (z_hat) and the reference (x_d) are computed
@@ -242,6 +243,8 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     const double L = v->real[VR_DIFFERENTIATOR_L];
     const double bandwidth = v->real[VR_REFERENCE_BANDWIDTH];
     const int ref_order = v->integer[VR_REFERENCE_ORDER];
+    const double max_rate = v->real[VR_REFERENCE_MAX_RATE];
+    const double max_accel = v->real[VR_REFERENCE_MAX_ACCEL];
     const double theta = v->real[VR_FILTER_THETA];
     const int filter_order = v->integer[VR_FILTER_ORDER];
     const double beta_f = v->real[VR_ESTIMATOR_BETA_F], gamma = v->real[VR_ESTIMATOR_GAMMA];
@@ -275,6 +278,17 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     if (!choice(msg, size, v, VR_REFERENCE_MODE, "reference.mode", MODES, 2, &mode)) return 0;
     if (!finite_positive(msg, size, "reference.bandwidth", bandwidth)) return 0;
     if (!choice(msg, size, v, VR_REFERENCE_START, "reference.start", STARTS, 2, &start)) return 0;
+    for (i = 0; i < 2; i++) {
+        const char *what = i ? "reference.max_accel" : "reference.max_rate";
+        const double limit = i ? max_accel : max_rate;
+        if (!(isfinite(limit) && limit >= 0))
+            return fail_real(msg, size, what, "must be a finite number >= 0 (0: no limit)", limit);
+        if (!(limit == 0 || mode == 0))
+            return fail_real(msg, size, what,
+                             "shapes the filtered reference: it must be 0 with reference.mode "
+                             "'external'",
+                             limit);
+    }
     if (!(ref_order >= 1 && ref_order <= 8)) {
         msg[0] = '\0';
         fmu_append(msg, size,
@@ -480,6 +494,9 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
         d->ref_row[i] = a_mat[(ref_order - 1) * ref_order + i];
     }
     d->ref_in = b_vec[ref_order - 1];
+    d->max_rate = max_rate;
+    d->max_accel = max_accel;
+    d->shaping = max_rate > 0 || max_accel > 0;
     return 1;
 }
 
@@ -497,6 +514,8 @@ static void make_layout(CtrlLayout *lay, int filter_order, int ref_order) {
     at += N + 1;
     lay->x_ref = at;
     at += ref_order;
+    lay->shape = at;
+    at += CTRL_SHAPE;
     lay->scalar_end = at;
     lay->eta_f = at;
     at += filter_order * NN;
@@ -683,17 +702,52 @@ static void list_repr(const double *x, int count, char *msg, size_t size) {
     fmu_append(msg, size, "]");
 }
 
+/* the reference shaping, TrajectoryShaper.step (mtn_fmu/shaping.py): the rate- and
+   acceleration-limited filter of Zanasi, Guarino Lo Bianco and Tonielli (2000), with the
+   velocity limit as a clip of the acceleration; s = [x_s, v_s, r_{k-1}] advances with r */
+static double py_min(double a, double b) { return b < a ? b : a; } /* Python's min(a, b) */
+static double py_max(double a, double b) { return b > a ? b : a; } /* Python's max(a, b) */
+
+static void shape_step(const CtrlDerived *d, double s[CTRL_SHAPE], double r) {
+    const double h = d->h, rate = d->max_rate, x = s[0], v = s[1], r_prev = s[2];
+    double accel = d->max_accel, e, e_dot, z, z_dot, m, sign_z, sigma, a, v_next;
+    if (accel <= 0.0) { /* a rate limiter (both 0 never comes here: no shaping) */
+        const double dx = py_min(py_max(r - x, -rate * h), rate * h);
+        s[0] = x + dx;
+        s[1] = dx / h;
+        s[2] = r;
+        return;
+    }
+    if (rate > 0.0) accel = py_min(accel, rate / h);
+    e = (x - r) / accel;
+    e_dot = (v - (r - r_prev) / h) / accel;
+    z = (e / h + 0.5 * e_dot) / h;
+    z_dot = e_dot / h;
+    m = floor(0.5 * (1.0 + sqrt(1.0 + 8.0 * fabs(z))));
+    sign_z = z > 0 ? 1.0 : z < 0 ? -1.0 : 0.0;
+    sigma = z_dot + z / m + 0.5 * (m - 1.0) * sign_z;
+    a = -accel * py_min(py_max(sigma, -1.0), 1.0);
+    if (rate > 0.0) {
+        a = py_min(py_max(a, (-rate - v) / h), (rate - v) / h);
+        a = py_min(py_max(a, -accel), accel);
+    }
+    v_next = v + h * a;
+    s[0] = x + 0.5 * h * (v + v_next);
+    s[1] = v_next;
+    s[2] = r;
+}
+
 static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *ders,
                            CtrlOutput *out, char *msg, size_t size) {
     const CtrlDerived *d = &m->d;
     const CtrlLayout *lay = &m->lay;
     double *st = m->state;
     double *w = st + lay->weights, *eta_prev = st + lay->eta_prev;
-    double head[CTRL_HEAD + 4 * CTRL_FILTER_MAX + CTRL_N + 1 + CTRL_REF_MAX];
+    double head[CTRL_HEAD + 4 * CTRL_FILTER_MAX + CTRL_N + 1 + CTRL_REF_MAX + CTRL_SHAPE];
     double x_ref[CTRL_REF_MAX], x_d[N + 1], z_int[N + 1], z[N + 1], e_hat[N], eta[NN];
     double s_err[2 * NN], next_z[N + 1];
     double diff_input, nu, lam_e, c1, nu_s, w1_eta, w2_eta, u_bar, u_raw, u, clipped, w_norm, sum;
-    double prior;
+    double prior, ref_in;
     int i, j, saturated;
     char t1[40], t2[40];
 
@@ -724,10 +778,15 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
         const double start = d->start_from_y ? y : y_ref;
         head[lay->x_ref] = start;
         for (i = 1; i < d->ref_order; i++) head[lay->x_ref + i] = 0.0;
+        head[lay->shape] = start;
+        head[lay->shape + 1] = 0.0;
+        head[lay->shape + 2] = y_ref;
         head[lay->z_hat] = d->observe_error ? y - start : y;
         for (i = 1; i <= N; i++) head[lay->z_hat + i] = 0.0;
     }
     for (i = 0; i < d->ref_order; i++) x_ref[i] = head[lay->x_ref + i];
+    /* the prefilter's input over the sample: y_ref, or y_ref shaped to the limits */
+    ref_in = d->shaping ? head[lay->shape] : y_ref;
 
     /* 1. reference x_d .. x_d^(n) */
     if (d->external_ref) {
@@ -736,7 +795,7 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
     } else if (d->ref_order > N) {
         for (i = 0; i <= N; i++) x_d[i] = x_ref[i];
     } else {
-        double top = d->ref_in * y_ref;
+        double top = d->ref_in * ref_in;
         for (i = 0; i < d->ref_order; i++) top += d->ref_row[i] * x_ref[i];
         for (i = 0; i < N; i++) x_d[i] = x_ref[i];
         x_d[N] = top;
@@ -817,12 +876,20 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
         }
     }
 
-    /* 7. the prefilter advances with y_ref */
+    /* 7. the prefilter advances with its input; the shaping with y_ref (without limits its
+       state follows y_ref, so that setting a limit while running starts from there) */
     if (!d->external_ref) {
         for (i = 0; i < d->ref_order; i++) {
-            double acc = d->ref_bd[i] * y_ref;
+            double acc = d->ref_bd[i] * ref_in;
             for (j = 0; j < d->ref_order; j++) acc += d->ref_ad[i][j] * x_ref[j];
             head[lay->x_ref + i] = acc;
+        }
+        if (d->shaping) {
+            shape_step(d, head + lay->shape, y_ref);
+        } else {
+            head[lay->shape] = y_ref;
+            head[lay->shape + 1] = 0.0;
+            head[lay->shape + 2] = y_ref;
         }
     }
     /* _commit: the differentiator advances with its new input; the scalars are stored */
@@ -978,10 +1045,10 @@ FmuStatus model_do_step(ModelData *m, FmuValues *values, double t, double h, cha
 
 #define PORTABLE_HEAD 18 /* ControllerState: magic (6), n, t, centres, hidden, approximator (8) */
 
-/* ControllerState.to_bytes()'s header for this build: b"MTNS3\0"; n, t, centres, hidden;
+/* ControllerState.to_bytes()'s header for this build: b"MTNS4\0"; n, t, centres, hidden;
    the approximator padded to 8 bytes */
 static void portable_head(unsigned char out[PORTABLE_HEAD]) {
-    static const unsigned char magic[6] = {'M', 'T', 'N', 'S', '3', 0};
+    static const unsigned char magic[6] = {'M', 'T', 'N', 'S', '4', 0};
     const size_t length = strlen(MTN_APPROXIMATOR);
     memcpy(out, magic, 6);
     out[6] = (unsigned char)N;

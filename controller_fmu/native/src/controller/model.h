@@ -16,8 +16,9 @@
 #define CTRL_FILTER_MAX 3 /* filter.order in 1..3 */
 #define CTRL_REF_MAX 8    /* reference.order in n..8 */
 #define CTRL_HEAD 7 /* k, initialised, saturated, zn_prev, u_prev, zd_prev, prior_prev */
+#define CTRL_SHAPE 3 /* the reference shaping (mtn_fmu.shaping): x_s, v_s, y_ref of the last sample */
 #define CTRL_STATE_MAX                                                                    \
-    (CTRL_HEAD + 4 * CTRL_FILTER_MAX + (CTRL_N + 1) + CTRL_REF_MAX +                       \
+    (CTRL_HEAD + 4 * CTRL_FILTER_MAX + (CTRL_N + 1) + CTRL_REF_MAX + CTRL_SHAPE +          \
      CTRL_FILTER_MAX * CTRL_TERMS + 2 * CTRL_TERMS + 4 * CTRL_TERMS + 4 * CTRL_TERMS * CTRL_TERMS)
 
 /* Everything derived from the parameter values (MTNController._precompute). */
@@ -43,12 +44,14 @@ typedef struct {
     double w_prior0;      /* the prior's constant term of w1 (scaled 1/B_n) */
     double ref_ad[CTRL_REF_MAX][CTRL_REF_MAX], ref_bd[CTRL_REF_MAX], ref_row[CTRL_REF_MAX];
     double ref_in;
+    int shaping;                /* reference.max_rate or reference.max_accel > 0 */
+    double max_rate, max_accel; /* the shaping's limits (0: none) */
     double inv_b_init;
 } CtrlDerived;
 
 /* offsets of the blocks of the flat state vector: the layout of mtn_fmu.controller.StateLayout */
 typedef struct {
-    int zn_f, u_f, zd_f, prior_f, z_hat, x_ref, eta_f, eta_prev, eta_now, weights, q, p;
+    int zn_f, u_f, zd_f, prior_f, z_hat, x_ref, shape, eta_f, eta_prev, eta_now, weights, q, p;
     int scalar_end, size;
 } CtrlLayout;
 
