@@ -25,7 +25,8 @@ from plant_models import HydraulicServo
 
 H = 1e-4
 OUTPUTS = ["u", *(f"x_d[{i}]" for i in range(1, 5)), "e", "nu", "inv_b_hat", "w_norm"]
-#: |native - Python| / max|Python| of every output (measured: below 1e-12)
+#: |native - Python| / max|Python| of every output (measured: at most 5.3e-12, in u, from the
+#: least-squares solve; the reference x_d at most 1.2e-13)
 TOLERANCE = 1e-9
 
 LIMITS = {"reference.max_rate": 5.0, "reference.max_accel": 200.0}
