@@ -73,7 +73,7 @@ from mtn_fmu.differentiator import (
 from mtn_fmu.errors import ControllerDivergedError, NonFiniteInputError
 from mtn_fmu.parameters import ControllerStructure, MTNParameters, hurwitz_from_pole
 from mtn_fmu.shaping import STATE_SIZE as SHAPE_STATE
-from mtn_fmu.shaping import TrajectoryShaper
+from mtn_fmu.shaping import TrajectoryShaper, lead_coefficients
 
 __all__ = ["ControllerOutput", "ControllerState", "MTNController", "StateLayout"]
 
@@ -308,6 +308,7 @@ class MTNController:
         self._ref_in = float(w**m)
         shaper = TrajectoryShaper(p.reference.max_rate, p.reference.max_accel, h)
         self._shaper = shaper if shaper.active else None
+        self._lead = lead_coefficients(p.reference.lead, m, w)
 
     def _bind_views(self) -> None:
         lay, s = self.layout, self._state
@@ -465,7 +466,16 @@ class MTNController:
         x_ref = head[self._sl["x_ref"]]
         # the prefilter's input over the sample: y_ref, or y_ref shaped to the limits
         shape = self._sl["shape"]
-        ref_in = head[shape.start] if self._shaper is not None else y_ref
+        shaper = self._shaper
+        if shaper is None:
+            ref_in, shape_next = y_ref, [y_ref, 0.0, y_ref]
+        else:
+            now = head[shape]
+            shape_next = shaper.step(*now, y_ref)
+            if self._lead is None:
+                ref_in = now[0]
+            else:
+                ref_in = shaper.lead_input(now[0], now[1], shape_next[1], *self._lead)
 
         # 1. reference x_d .. x_d^(n)
         if self._external_ref:
@@ -523,10 +533,7 @@ class MTNController:
                 sum(map(mul, row, x_ref), b * ref_in)
                 for row, b in zip(self._ref_ad, self._ref_bd, strict=True)
             ]
-            if self._shaper is not None:
-                head[shape] = self._shaper.step(*head[shape], y_ref)
-            else:
-                head[shape] = [y_ref, 0.0, y_ref]
+            head[shape] = shape_next
         self._commit(head, diff_input, z_int, z, eta, u, saturated)
         self._out = ControllerOutput(
             u,

@@ -257,6 +257,12 @@ class ReferenceParameters:
         "prefilter (mtn_fmu.shaping); 0: no limit (with max_rate > 0: a rate limiter)",
         "y/s^2",
     )
+    lead: int = _param(
+        0,
+        "Terms of the prefilter's lag the shaped reference makes up for (mtn_fmu.shaping): "
+        "0 none; 1 its velocity times m/w; 2 also its acceleration times m(m-1)/(2 w^2); "
+        "1 and 2 need max_accel > 0",
+    )
 
     def __post_init__(self) -> None:
         _choice("reference.mode", self.mode, ("filter", "external"))
@@ -279,6 +285,19 @@ class ReferenceParameters:
                 "shapes the filtered reference: it must be 0 with reference.mode 'external'",
                 value,
             )
+        _require(
+            isinstance(self.lead, int) and not isinstance(self.lead, bool) and 0 <= self.lead <= 2,
+            "reference.lead",
+            "must be 0, 1 or 2",
+            self.lead,
+        )
+        _require(
+            self.lead == 0 or self.max_accel > 0,
+            "reference.lead",
+            "makes up for the prefilter's lag with the shaped reference's velocity and "
+            "acceleration: it needs reference.max_accel > 0",
+            self.lead,
+        )
         if self.order is not None:
             _require(
                 isinstance(self.order, int) and 1 <= self.order <= 8,

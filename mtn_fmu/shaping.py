@@ -51,6 +51,7 @@ __all__ = [
     "TrajectoryShaper",
     "derivative_bounds",
     "impulse_response_norms",
+    "lead_coefficients",
     "minimum_time",
 ]
 
@@ -139,6 +140,14 @@ class TrajectoryShaper:
         v_next = v + h * a
         return [x + 0.5 * h * (v + v_next), v_next, r]
 
+    def lead_input(self, x: float, v: float, v_next: float, c1: float, c2: float) -> float:
+        """The prefilter's input over ``[t_k, t_{k+1})`` that makes up for its lag: the mean
+        over the sample of ``x_s + c1 x_s' + c2 x_s''`` for the state ``x, v`` at ``t_k`` and
+        the velocity ``v_next`` at ``t_{k+1}`` (the acceleration held over the sample)."""
+        h = self.sample_time
+        a = (v_next - v) / h
+        return x + 0.5 * h * v + h * h * a / 6.0 + c1 * (v + 0.5 * h * a) + c2 * a
+
     def run(
         self, reference: ArrayLike, start: float | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -154,6 +163,18 @@ class TrajectoryShaper:
             xs[k], vs[k] = state[0], state[1]
             state = self.step(*state, rk)
         return xs, vs
+
+
+def lead_coefficients(lead: int, order: int, bandwidth: float) -> tuple[float, float] | None:
+    """``(c1, c2)`` of the lead ``x_s + c1 x_s' + c2 x_s''`` into ``w^m/(s + w)^m``: the
+    first ``lead`` terms of ``(1 + s/w)^m = 1 + (m/w) s + m(m-1)/(2 w^2) s^2 + ..``, so that
+    the prefilter's error on a smooth reference is ``O((omega/w)^(lead+1))`` instead of
+    ``m omega / w``; ``None`` for ``lead = 0``."""
+    if lead == 0:
+        return None
+    c1 = order / bandwidth
+    c2 = order * (order - 1) / (2.0 * bandwidth**2) if lead == 2 else 0.0
+    return (c1, c2)
 
 
 def minimum_time(distance: float, max_rate: float, max_accel: float) -> float:
@@ -192,7 +213,12 @@ def impulse_response_norms(order: int, samples: int = 200_001) -> tuple[float, .
 
 
 def derivative_bounds(
-    max_rate: float, max_accel: float, bandwidth: float, order: int, n: int
+    max_rate: float,
+    max_accel: float,
+    bandwidth: float,
+    order: int,
+    n: int,
+    lead: int = 0,
 ) -> tuple[float, ...]:
     """Bounds on ``|x_d'| .. |x_d^(n)|`` for the shaped reference through the prefilter
     ``w^m/(s + w)^m`` (``w = bandwidth``, ``m = order >= n``), in continuous time; ``inf``
@@ -202,20 +228,32 @@ def derivative_bounds(
     ``|x_d''| <= A`` and ``|x_d^(j)| <= c_{m,j-2} w^(j-2) A``; with a rate limit ``V``
     only: ``|x_d^(j)| <= c_{m,j-1} w^(j-1) V`` (:func:`impulse_response_norms`). Both
     hold because ``g^(i)(0) = 0`` for ``i < m - 1``, so ``x_d^(j) = g^(i) * x_s^(j-i)``.
-    The sampled controller (the shaped staircase into the zero-order-hold prefilter) stays
-    within a factor ``1 + w h`` of them (``tests/test_shaping.py``).
+    The ``lead`` terms (:func:`lead_coefficients`) add ``c1 c_{m,j-1} w^(j-1) A`` and
+    ``c2 c_{m,j} w^j A`` (``inf`` for ``j = m``, where the jumps of ``x_s''`` reach
+    ``x_d^(m)``). The sampled controller (the shaped staircase into the zero-order-hold
+    prefilter) stays within a factor ``1 + w h`` of them (``tests/test_shaping.py``).
     """
     _check_limit("reference.max_rate", max_rate)
     _check_limit("reference.max_accel", max_accel)
     if not (isinstance(n, int) and 1 <= n <= order):
         raise ValueError(f"n must be an integer in 1..order, got {n!r}")
+    if lead not in (0, 1, 2) or (lead and max_accel <= 0):
+        raise ValueError(f"lead must be 0, 1 or 2 (1 and 2 with max_accel > 0), got {lead!r}")
     norms = impulse_response_norms(order)
+    c1, c2 = lead_coefficients(lead, order, bandwidth) or (0.0, 0.0)
     bounds = []
     for j in range(1, n + 1):
-        if max_accel > 0 and j >= 2:
-            bounds.append(norms[j - 2] * bandwidth ** (j - 2) * max_accel)
+        if max_accel > 0:
+            if j == 1:
+                b = max_rate if max_rate > 0 else math.inf
+            else:
+                b = norms[j - 2] * bandwidth ** (j - 2) * max_accel
+            b += c1 * norms[j - 1] * bandwidth ** (j - 1) * max_accel
+            if c2:
+                b += c2 * norms[j] * bandwidth**j * max_accel if j < order else math.inf
         elif max_rate > 0:
-            bounds.append(norms[j - 1] * bandwidth ** (j - 1) * max_rate)
+            b = norms[j - 1] * bandwidth ** (j - 1) * max_rate
         else:
-            bounds.append(math.inf)
+            b = math.inf
+        bounds.append(b)
     return tuple(bounds)

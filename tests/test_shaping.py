@@ -162,6 +162,52 @@ def test_reference_derivatives_within_the_bounds(changes):
         assert peaks[1] >= 0.99 * ref.max_accel
 
 
+@pytest.mark.parametrize("lead", [0, 1, 2])
+@pytest.mark.parametrize(("w", "omega"), [(100.0, 5.0), (400.0, 20.0), (200.0, 30.0)])
+def test_lead_makes_up_for_the_prefilter_lag_as_its_frequency_response_says(lead, w, omega):
+    limits = {"reference.max_rate": 10.0, "reference.max_accel": 500.0}
+    changes = {**limits, "reference.bandwidth": w, "reference.lead": lead}
+    t = np.arange(int(2.0 / H)) * H
+    amplitude = 0.2  # rate 1-6 and acceleration 5-180: within the limits
+    r = amplitude * np.cos(omega * t)
+    x_d = _reference_run({**changes, "reference.start": "reference"}, r)[:, 0]
+    error = np.max(np.abs(x_d - r)[t > 1.0]) / amplitude
+    # |1 - G(j omega) L(j omega)|, L = 1 + c1 s + c2 s^2 the lead's first terms of (1 + s/w)^4
+    s_ = 1j * omega
+    lead_terms = [1.0, 4 / w * s_, 6 / w**2 * s_**2][: lead + 1]
+    expected = abs(1 - (w / (s_ + w)) ** 4 * sum(lead_terms))
+    # measured within 0.5 % (the sampling); 0.20, 0.015, 5e-4 of the amplitude at w/omega = 20
+    assert error == pytest.approx(expected, rel=0.01)
+
+
+@pytest.mark.parametrize("lead", [1, 2])
+@pytest.mark.parametrize("w", [100.0, 400.0])
+def test_lead_overshoot_on_a_step_within_its_bound(lead, w):
+    changes = {"reference.max_rate": 5.0, "reference.max_accel": 200.0}
+    changes.update({"reference.bandwidth": w, "reference.lead": lead})
+    x_d = _reference_run(changes, np.ones(8000))
+    # the input x_s + c1 v + c2 a peaks A (c1^2 / 2 - c2) above the target, and the
+    # prefilter (a non-negative impulse response of unit area) cannot exceed its input
+    c1, c2 = 4 / w, (6 / w**2 if lead == 2 else 0.0)
+    overshoot = np.max(x_d[:, 0]) - 1.0
+    assert 0 < overshoot <= 200.0 * (c1**2 / 2 - c2)
+    assert x_d[-1, 0] == pytest.approx(1.0, abs=1e-9)
+    ref = MTNParameters().replace(changes).reference
+    bounds = derivative_bounds(5.0, 200.0, w, 4, 3, lead)
+    for peak, bound in zip(np.max(np.abs(x_d), axis=0)[1:], bounds, strict=True):
+        assert peak <= bound * (1 + ref.bandwidth * H)
+
+
+def test_bad_lead_is_refused():
+    for bad in (3, -1, True, 1.0):
+        with pytest.raises(ValueError, match=r"reference\.lead must be 0, 1 or 2"):
+            ReferenceParameters(lead=bad, max_accel=1.0)
+    with pytest.raises(ValueError, match=r"reference\.lead .* needs reference\.max_accel > 0"):
+        ReferenceParameters(lead=1, max_rate=1.0)
+    with pytest.raises(ValueError, match="lead must be"):
+        derivative_bounds(1.0, 0.0, 100.0, 4, 3, lead=1)
+
+
 @pytest.mark.parametrize("name", ["max_rate", "max_accel"])
 @pytest.mark.parametrize("bad", [-1.0, math.nan, math.inf, True, "1"])
 def test_bad_limits_name_the_parameter(name, bad):
