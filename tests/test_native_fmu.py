@@ -1077,9 +1077,9 @@ def test_serialised_state_sizes(native):
 
     sizes = state_sizes(native)
     assert sizes == {
-        ("MTNController", 2): 1607,
+        ("MTNController", 2): 1611,
         ("HydraulicServo", 2): 262,
-        ("MTNController", 3): 1607,
+        ("MTNController", 3): 1611,
         ("HydraulicServo", 3): 262,
     }
     assert MTNController().layout.size == 122

@@ -36,6 +36,8 @@ VARIANTS = [
     {"reference.max_accel": 100.0},
     {**LIMITS, "reference.order": 3},
     {**LIMITS, "reference.start": "reference", "reference.bandwidth": 1000.0},
+    {**LIMITS, "reference.lead": 2},
+    {**LIMITS, "reference.lead": 1, "reference.bandwidth": 150.0, "reference.order": 5},
 ]
 
 
@@ -105,8 +107,8 @@ def test_native_shapes_like_the_core(make, loop, changes):
     native = ctrl.run({"y": y, "y_ref": r}, OUTPUTS)
     python = _core_run(_core(changes), y, r)
     _assert_close(native, python)
-    # the shaping acted: x_d' reached the rate limit where one is set
-    if "reference.max_rate" in changes:
+    # the shaping acted: x_d' reached the rate limit where one is set (the leads go beyond)
+    if "reference.max_rate" in changes and not changes.get("reference.lead"):
         assert np.max(np.abs(native[:, 2])) == pytest.approx(
             changes["reference.max_rate"], rel=1e-6
         )
@@ -171,6 +173,15 @@ def test_native_limits_tuned_between_steps(make, loop):
         (
             {"reference.max_accel": float("inf")},
             "reference.max_accel must be a finite number >= 0 (0: no limit), got inf",
+        ),
+        (
+            {"reference.max_accel": 1.0, "reference.lead": 3},
+            "reference.lead must be 0, 1 or 2, got 3",
+        ),
+        (
+            {"reference.max_rate": 1.0, "reference.lead": 1},
+            "reference.lead makes up for the prefilter's lag with the shaped reference's velocity "
+            "and acceleration: it needs reference.max_accel > 0, got 1",
         ),
         (
             {"reference.mode": "external", "reference.max_accel": 3.0},

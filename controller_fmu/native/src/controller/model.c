@@ -245,6 +245,7 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     const int ref_order = v->integer[VR_REFERENCE_ORDER];
     const double max_rate = v->real[VR_REFERENCE_MAX_RATE];
     const double max_accel = v->real[VR_REFERENCE_MAX_ACCEL];
+    const int lead = v->integer[VR_REFERENCE_LEAD];
     const double theta = v->real[VR_FILTER_THETA];
     const int filter_order = v->integer[VR_FILTER_ORDER];
     const double beta_f = v->real[VR_ESTIMATOR_BETA_F], gamma = v->real[VR_ESTIMATOR_GAMMA];
@@ -288,6 +289,19 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
                              "shapes the filtered reference: it must be 0 with reference.mode "
                              "'external'",
                              limit);
+    }
+    if (!(lead >= 0 && lead <= 2)) {
+        msg[0] = '\0';
+        fmu_append(msg, size, "reference.lead must be 0, 1 or 2, got %d", lead);
+        return 0;
+    }
+    if (!(lead == 0 || max_accel > 0)) {
+        msg[0] = '\0';
+        fmu_append(msg, size,
+                   "reference.lead makes up for the prefilter's lag with the shaped reference's "
+                   "velocity and acceleration: it needs reference.max_accel > 0, got %d",
+                   lead);
+        return 0;
     }
     if (!(ref_order >= 1 && ref_order <= 8)) {
         msg[0] = '\0';
@@ -497,6 +511,10 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     d->max_rate = max_rate;
     d->max_accel = max_accel;
     d->shaping = max_rate > 0 || max_accel > 0;
+    d->lead = lead;
+    d->lead_c1 = lead ? (double)ref_order / bandwidth : 0.0;
+    d->lead_c2 = lead == 2 ? (double)(ref_order * (ref_order - 1)) / (2.0 * pow(bandwidth, 2.0))
+                           : 0.0;
     return 1;
 }
 
@@ -747,7 +765,7 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
     double x_ref[CTRL_REF_MAX], x_d[N + 1], z_int[N + 1], z[N + 1], e_hat[N], eta[NN];
     double s_err[2 * NN], next_z[N + 1];
     double diff_input, nu, lam_e, c1, nu_s, w1_eta, w2_eta, u_bar, u_raw, u, clipped, w_norm, sum;
-    double prior, ref_in;
+    double prior, ref_in, shape_next[CTRL_SHAPE];
     int i, j, saturated;
     char t1[40], t2[40];
 
@@ -786,7 +804,23 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
     }
     for (i = 0; i < d->ref_order; i++) x_ref[i] = head[lay->x_ref + i];
     /* the prefilter's input over the sample: y_ref, or y_ref shaped to the limits */
-    ref_in = d->shaping ? head[lay->shape] : y_ref;
+    if (!d->shaping) {
+        ref_in = y_ref;
+        shape_next[0] = y_ref;
+        shape_next[1] = 0.0;
+        shape_next[2] = y_ref;
+    } else {
+        const double x_now = head[lay->shape], v_now = head[lay->shape + 1];
+        for (i = 0; i < CTRL_SHAPE; i++) shape_next[i] = head[lay->shape + i];
+        shape_step(d, shape_next, y_ref);
+        if (!d->lead) {
+            ref_in = x_now;
+        } else { /* TrajectoryShaper.lead_input: the mean over the sample */
+            const double hh = d->h, a = (shape_next[1] - v_now) / hh;
+            ref_in = x_now + 0.5 * hh * v_now + hh * hh * a / 6.0 +
+                     d->lead_c1 * (v_now + 0.5 * hh * a) + d->lead_c2 * a;
+        }
+    }
 
     /* 1. reference x_d .. x_d^(n) */
     if (d->external_ref) {
@@ -884,13 +918,7 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
             for (j = 0; j < d->ref_order; j++) acc += d->ref_ad[i][j] * x_ref[j];
             head[lay->x_ref + i] = acc;
         }
-        if (d->shaping) {
-            shape_step(d, head + lay->shape, y_ref);
-        } else {
-            head[lay->shape] = y_ref;
-            head[lay->shape + 1] = 0.0;
-            head[lay->shape + 2] = y_ref;
-        }
+        for (i = 0; i < CTRL_SHAPE; i++) head[lay->shape + i] = shape_next[i];
     }
     /* _commit: the differentiator advances with its new input; the scalars are stored */
     for (i = 0; i < NN; i++) eta_prev[i] = eta[i];

@@ -46,6 +46,8 @@ typedef struct {
     double ref_in;
     int shaping;                /* reference.max_rate or reference.max_accel > 0 */
     double max_rate, max_accel; /* the shaping's limits (0: none) */
+    int lead;                   /* reference.lead: 0, 1 or 2 */
+    double lead_c1, lead_c2;    /* its coefficients (mtn_fmu.shaping.lead_coefficients) */
     double inv_b_init;
 } CtrlDerived;
 
