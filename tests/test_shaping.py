@@ -360,3 +360,38 @@ def test_fmu_state_carries_the_shaping():
     other = _slave(**LIMITS)
     other._set_fmu_state(MTNControllerSlave._fmu_state_from_bytes(state))
     assert _slave_run(other, 1.0, 150, 200) == first
+
+
+# -- the example -------------------------------------------------------------------------------
+
+
+def test_shaping_demo_on_the_hydraulic_plant(capsys):
+    from examples import shaping_demo
+
+    rows = {
+        r.name.split(" ")[0] + str(r.changes.get("reference.lead", "")): r
+        for r in shaping_demo.run(omegas=(10.0,))
+    }
+    default, slow = rows["default"], rows["slow"]
+    lead0, lead2 = rows["shaped0"], rows["shaped2"]
+    # measured: 3.6657; the slow prefilter 39.7 rad/s; the shaped ones scaled to 0.248
+    assert default.step_peak_u == pytest.approx(3.6657, rel=1e-3)
+    assert slow.changes["reference.bandwidth"] == pytest.approx(39.7, rel=0.02)
+    for row in (slow, lead0, lead2):
+        assert 0.24 <= row.step_peak_u <= shaping_demo.U_MAX
+    # the lead-0 bound holds (measured 0.310 against 0.248)
+    assert lead0.step_peak_u <= lead0.u_bound <= 1.3 * lead0.step_peak_u
+    # 10 rad/s: the slow prefilter lags by 90 %, the shaped by the fast prefilter's 10 %,
+    # with the lead by 0.0086 %
+    assert slow.sine_error[0] == pytest.approx(0.90, rel=0.02)
+    assert lead0.sine_error[0] == pytest.approx(0.100, rel=0.02)
+    assert default.sine_error[0] == pytest.approx(0.100, rel=0.02)
+    assert lead2.sine_error[0] <= 2e-4
+    assert max(r.sine_peak_u[0] for r in rows.values()) <= shaping_demo.U_MAX
+    # the steps: settled within 1 % in 131 ms shaped, 253 ms slow; overshoot 0.40 % with the
+    # lead, 0.018 % without
+    assert lead0.step_settle == pytest.approx(0.1314, abs=2e-3)
+    assert slow.step_settle == pytest.approx(0.2533, abs=3e-3)
+    assert lead0.step_overshoot <= 5e-4 and 0 < lead2.step_overshoot <= 6e-3
+    print(shaping_demo.table(list(rows.values()), (10.0,)))
+    assert "| shaped V=" in capsys.readouterr().out
