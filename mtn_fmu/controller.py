@@ -142,7 +142,7 @@ class StateLayout:
 
     @property
     def scalar_end(self) -> int:
-        """End of the scalar part (head, filter scalars, observer and prefilter)."""
+        """End of the scalar part (head, filter scalars, observer, prefilter, shaping)."""
         return self.shape.stop
 
     @property

@@ -9,8 +9,8 @@ bandwidth, which turns ``x_s`` into the smooth ``x_d .. x_d^(n)`` the control la
 
 The filter is the discrete-time variable-structure filter of Zanasi, Guarino Lo Bianco and
 Tonielli, "Nonlinear filters for the generation of smooth trajectories", Automatica 36
-(2000) 439-448 (also Biagiotti and Melchiorri, *Trajectory Planning for Automatic Machines
-and Robots*, 2008, Sec. 4.5): per sample it picks the acceleration ``a_k`` in
+(2000) (also Biagiotti and Melchiorri, *Trajectory Planning for Automatic Machines and
+Robots*, 2008, on nonlinear filters): per sample it picks the acceleration ``a_k`` in
 ``[-max_accel, max_accel]`` of the discrete minimum-time approach to the reference (a
 sliding surface of the sampled double integrator), held over ``[t_k, t_{k+1})``, so that
 
@@ -18,8 +18,9 @@ sliding surface of the sampled double integrator), held over ``[t_k, t_{k+1})``,
 
 is exact at the samples for the piecewise-constant acceleration. A step is followed with
 the minimum-time rest-to-rest profile (bang-bang, or trapezoidal in velocity) and without
-overshoot; a reference whose rate and acceleration are within the limits is followed with
-a lag of a few samples. The reference's rate is estimated by the backward difference
+overshoot; a reference whose rate and acceleration are within the limits is followed,
+after the catch-up, within 1 % of what a lag of one sample would be (a ramp exactly). The
+reference's rate is estimated by the backward difference
 ``(r_k - r_{k-1}) / h`` (the filter's own state keeps ``r_{k-1}``).
 
 Departure from the paper: the velocity limit is applied by clipping ``a_k`` so that
@@ -31,6 +32,13 @@ sample).
 With ``max_accel = 0`` and ``max_rate > 0`` the filter is a plain rate limiter
 (``x_{k+1} = x_k + clip(r_k - x_k, +-h max_rate)``); with both 0 the controller does not
 shape at all.
+
+The prefilter still lags a smooth reference by about ``m omega / w``. With
+``reference.lead`` = 1 or 2 its input is ``x_s + c1 x_s' + c2 x_s''`` (the mean over the
+sample), ``c1 = m/w`` and ``c2 = m(m-1)/(2 w^2)`` the first terms of ``(1 + s/w)^m``, so that
+the lag is ``O((omega/w)^2)`` or ``O((omega/w)^3)`` (:func:`lead_coefficients`); the price is
+a small overshoot on a step, at most ``max_accel (c1^2/2 - c2)``, and larger derivative
+bounds.
 
 Bounds on what the prefilter makes of it: for the critically damped ``w^m/(s + w)^m``
 (a non-negative impulse response ``g`` of unit area), ``x_d^(j) = g * x_s^(j)``, so
