@@ -197,3 +197,20 @@ def test_native_refuses_invalid_limits_with_the_core_s_message(make, changes, me
     ctrl = make(2)
     assert ctrl.initialize(**changes) != 0
     assert any(message in text for _, _, text in ctrl.records)
+
+
+def test_built_fmus_cosimulate_the_shaped_loop(built_fmus, native_fmus):
+    """The Python FMU and the native one, driven by FMPy with the hydraulic plant FMU, on
+    the step of ``examples/shaping_demo.py`` against the pure-Python loop."""
+    from mtn_fmu.cosim import cosimulate
+
+    ref = StepReference(1.0, 0.01, 0.0)
+    changes = {"reference.max_rate": 7.85, "reference.max_accel": 802.0, "reference.lead": 2}
+    pure = simulate_closed_loop(_core(changes), HydraulicServo(), ref, 0.2)
+    for controller in (built_fmus[0], native_fmus[("MTNController", 2)]):
+        run = cosimulate(controller, built_fmus[1], ref, 0.2, controller_parameters=changes)
+        assert len(run.time) == len(pure.time)
+        for name in ("y", "u", "nu", "inv_b_hat", "w_norm"):
+            scale = float(np.abs(pure[name]).max())
+            assert np.abs(run[name] - pure[name]).max() <= TOLERANCE * scale, name
+        assert np.max(np.abs(run["u"])) <= 0.25  # the demo's headroom
