@@ -232,7 +232,8 @@ def test_without_limits_nothing_is_shaped():
     r = np.r_[np.zeros(10), np.ones(500)]
     x_d = _reference_run({"reference.start": "reference"}, r)
     expected = _prefilter(4, 400.0, r)
-    assert np.array_equal(x_d[:, 0], _reference_run({"reference.start": "reference"}, r)[:, 0])
+    explicit = {"reference.start": "reference", "reference.max_rate": 0.0, "reference.lead": 0}
+    assert np.array_equal(x_d, _reference_run(explicit, r))
     assert np.max(np.abs(x_d - expected) / np.max(np.abs(expected), axis=0)) <= 1e-12
 
 
