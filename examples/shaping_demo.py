@@ -31,7 +31,7 @@ import numpy as np
 from mtn_fmu import MTNController, MTNParameters, simulate_closed_loop
 from mtn_fmu.parameters import HYDRAULIC_A_OVER_B, HYDRAULIC_INV_B
 from mtn_fmu.reference import SineReference, StepReference
-from mtn_fmu.shaping import derivative_bounds
+from mtn_fmu.shaping import derivative_bounds, input_bound
 from plant_models import HydraulicServo
 
 U_MAX = 0.25  #: the actuator's headroom |u| <= U_MAX taken for the demo
@@ -98,12 +98,9 @@ def slow_bandwidth(u_max: float = U_MAX, low: float = 1.0, high: float = 400.0) 
 
 
 def u_bound(max_rate: float, max_accel: float, lead: int, bandwidth: float = 400.0) -> float:
-    """The prior model's ``|u|`` bound on the shaped reference: ``sum |a_i/B| |x_d^(i-1)| +
-    |1/B| |x_d^(n)|`` with the output within ``Y_STEP`` and :func:`derivative_bounds`."""
-    order, n = 4, 3
-    bounds = (Y_STEP, *derivative_bounds(max_rate, max_accel, bandwidth, order, n, lead))
-    model = sum(abs(a) * b for a, b in zip(HYDRAULIC_A_OVER_B, bounds, strict=False))
-    return model + abs(HYDRAULIC_INV_B) * bounds[n]
+    """The prior model's bound on ``|u|`` for the shaped step (:func:`input_bound`)."""
+    bounds = derivative_bounds(max_rate, max_accel, bandwidth, 4, 3, lead)
+    return input_bound(HYDRAULIC_A_OVER_B, HYDRAULIC_INV_B, Y_STEP, bounds)
 
 
 def shaped_limits(lead: int, u_max: float = U_MAX) -> tuple[float, float]:

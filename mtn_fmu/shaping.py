@@ -59,6 +59,7 @@ __all__ = [
     "TrajectoryShaper",
     "derivative_bounds",
     "impulse_response_norms",
+    "input_bound",
     "lead_coefficients",
     "minimum_time",
 ]
@@ -265,3 +266,21 @@ def derivative_bounds(
             b = math.inf
         bounds.append(b)
     return tuple(bounds)
+
+
+def input_bound(
+    a_over_b: tuple[float, ...],
+    inv_b: float,
+    output_bound: float,
+    bounds: tuple[float, ...],
+) -> float:
+    """A bound on ``|u|`` for the chain model ``u = (x_d^(n) - A_n) / B_n`` with the linear
+    ``A_n / B_n = sum_i a_i x_d^(i-1)`` (the controller's prior, ``estimator.a_over_b_init``
+    and ``estimator.inv_b_init``) tracking the shaped reference exactly:
+    ``sum_i |a_i| b_(i-1) + |1/B_n| b_n`` with ``b_0 = output_bound`` (the largest ``|x_d|``)
+    and ``b_1 .. b_n`` from :func:`derivative_bounds`."""
+    n = len(a_over_b)
+    if len(bounds) != n:
+        raise ValueError(f"bounds must have n = {n} entries, got {len(bounds)}")
+    levels = (abs(output_bound), *bounds)
+    return sum(abs(a) * b for a, b in zip(a_over_b, levels, strict=False)) + abs(inv_b) * levels[n]

@@ -15,6 +15,7 @@ from mtn_fmu.shaping import (
     TrajectoryShaper,
     derivative_bounds,
     impulse_response_norms,
+    input_bound,
     minimum_time,
 )
 
@@ -103,6 +104,13 @@ def test_minimum_time_and_norms_against_closed_forms():
     assert c4[1] == pytest.approx(9 * math.exp(-3), rel=1e-7)
     # m = 1: g = e^-tau, ||g||_1 = 1
     assert impulse_response_norms(1) == pytest.approx((1.0,), rel=1e-8)
+
+
+def test_input_bound_of_the_chain_model():
+    # u = (x_d^(3) - a1 x_d - a2 x_d' - a3 x_d'') / B: |a1| 2 + |a2| 3 + |a3| 5 + |1/B| 7
+    assert input_bound((-1.0, 2.0, -0.5), 0.1, -2.0, (3.0, 5.0, 7.0)) == pytest.approx(11.2)
+    with pytest.raises(ValueError, match="n = 3"):
+        input_bound((1.0, 2.0, 3.0), 1.0, 1.0, (1.0,))
 
 
 def _prefilter(order: int, w: float, u: np.ndarray) -> np.ndarray:
