@@ -468,7 +468,7 @@ class MTNController:
         shape = self._sl["shape"]
         shaper = self._shaper
         if shaper is None:
-            ref_in, shape_next = y_ref, [y_ref, 0.0, y_ref]
+            ref_in, shape_next = y_ref, [y_ref, 0.0, y_ref, 0.0]
         else:
             now = head[shape]
             shape_next = shaper.step(*now, y_ref)
@@ -607,7 +607,7 @@ class MTNController:
             n = self.structure.n
             start = y if self._start_from_y else y_ref
             head[self._sl["x_ref"]] = [start] + [0.0] * (self._ref_order - 1)
-            head[self._sl["shape"]] = [start, 0.0, y_ref]
+            head[self._sl["shape"]] = [start, 0.0, y_ref, 0.0]
             first = y - start if self._observe_error else y
             head[self._sl["z_hat"]] = [first] + [0.0] * n
         return head

@@ -20,10 +20,14 @@ is exact at the samples for the piecewise-constant acceleration. A step is follo
 the minimum-time rest-to-rest profile (bang-bang, or trapezoidal in velocity) and without
 overshoot; a reference whose rate and acceleration are within the limits is followed,
 after the catch-up, within 1 % of what a lag of one sample would be (a ramp exactly). The
-reference's rate is estimated by the backward difference
-``(r_k - r_{k-1}) / h`` (the filter's own state keeps ``r_{k-1}``).
+filter's state keeps ``r_{k-1}`` and an estimate of the reference's rate (below).
 
-Departure from the paper: the velocity limit is applied by clipping ``a_k`` so that
+Departures from the paper: the reference's rate, the backward difference
+``(r_k - r_{k-1}) / h``, is followed by an estimate that changes by at most ``h max_accel``
+per sample (and stays within ``+-max_rate``): exact for a reference within the limits,
+while a step or noise on ``y_ref`` moves it by ``h max_accel`` only (with the plain
+difference, noise of 1e-3 on a step of 0.5 at ``max_accel = 10`` overshoots by 0.31; with
+the estimate, by 0.0011). The velocity limit is applied by clipping ``a_k`` so that
 ``|v_{k+1}| <= max_rate`` (the paper switches the acceleration off once
 ``|v| > max_rate - h max_accel``, which leaves the cruise up to ``h max_accel`` below the
 limit); ``max_accel`` is used up to ``max_rate / h`` (a larger value cannot act within a
@@ -64,8 +68,9 @@ __all__ = [
     "minimum_time",
 ]
 
-#: Size of the filter's state in the controller's state vector: x_s, v_s, r_{k-1}.
-STATE_SIZE = 3
+#: Size of the filter's state in the controller's state vector: x_s, v_s, r_{k-1} and the
+#: estimate of the reference's rate.
+STATE_SIZE = 4
 
 
 def _check_limit(name: str, value: float) -> None:
@@ -118,24 +123,32 @@ class TrajectoryShaper:
 
     def start(self, x0: float, r0: float) -> list[float]:
         """The state at rest at ``x0`` with the reference ``r0`` (no reference rate yet)."""
-        return [float(x0), 0.0, float(r0)]
+        return [float(x0), 0.0, float(r0), 0.0]
 
-    def step(self, x: float, v: float, r_prev: float, r: float) -> list[float]:
-        """One sample: the state ``[x, v, r_{k-1}]`` at ``t_k`` and the reference ``r_k``;
-        returns the state at ``t_{k+1}`` (``x_s`` and ``x_s'`` there, and ``r_k``)."""
+    def step(self, x: float, v: float, r_prev: float, r_rate: float, r: float) -> list[float]:
+        """One sample: the state ``[x, v, r_{k-1}, r_rate]`` at ``t_k`` and the reference
+        ``r_k``; returns the state at ``t_{k+1}`` (``x_s`` and ``x_s'`` there, ``r_k`` and
+        the estimate of ``r'``)."""
         h = self.sample_time
         rate, accel = self.max_rate, self.max_accel
         if accel <= 0.0:
             if rate <= 0.0:  # no limit: the output is the reference itself
-                return [r, (r - r_prev) / h, r]
+                return [r, (r - r_prev) / h, r, 0.0]
             dx = min(max(r - x, -rate * h), rate * h)
-            return [x + dx, dx / h, r]
+            return [x + dx, dx / h, r, 0.0]
         if rate > 0.0:
             accel = min(accel, rate / h)
+        # the reference's rate: the backward difference, followed at most accel h per sample
+        # (and within +-max_rate), exact for a reference within the limits, while a step or
+        # noise on y_ref moves it by accel h
+        step = accel * h
+        r_rate += min(max((r - r_prev) / h - r_rate, -step), step)
+        if rate > 0.0:
+            r_rate = min(max(r_rate, -rate), rate)
         # Zanasi et al. (2000): normalised errors and the sliding surface of the sampled
         # double integrator; m counts the samples of the discrete braking
         e = (x - r) / accel
-        e_dot = (v - (r - r_prev) / h) / accel
+        e_dot = (v - r_rate) / accel
         z = (e / h + 0.5 * e_dot) / h
         z_dot = e_dot / h
         m = math.floor(0.5 * (1.0 + math.sqrt(1.0 + 8.0 * abs(z))))
@@ -147,7 +160,7 @@ class TrajectoryShaper:
             a = min(max(a, (-rate - v) / h), (rate - v) / h)
             a = min(max(a, -accel), accel)
         v_next = v + h * a
-        return [x + 0.5 * h * (v + v_next), v_next, r]
+        return [x + 0.5 * h * (v + v_next), v_next, r, r_rate]
 
     def lead_input(self, x: float, v: float, v_next: float, c1: float, c2: float) -> float:
         """The prefilter's input over ``[t_k, t_{k+1})`` that makes up for its lag: the mean

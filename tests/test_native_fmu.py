@@ -1071,15 +1071,15 @@ def test_native_readme_agreement_figures(native, hydraulic_step, hydraulic_sine)
 
 def test_serialised_state_sizes(native):
     """The native README's sizes (``python -m examples.native_agreement --state-sizes``):
-    the controller's serialised state with the defaults, 122 values of its ControllerState
+    the controller's serialised state with the defaults, 123 values of its ControllerState
     among them, and the plant's."""
     from examples.native_agreement import state_sizes
 
     sizes = state_sizes(native)
     assert sizes == {
-        ("MTNController", 2): 1611,
+        ("MTNController", 2): 1619,
         ("HydraulicServo", 2): 262,
-        ("MTNController", 3): 1611,
+        ("MTNController", 3): 1619,
         ("HydraulicServo", 3): 262,
     }
-    assert MTNController().layout.size == 122
+    assert MTNController().layout.size == 123

@@ -90,6 +90,21 @@ def test_sine_beyond_the_limits_is_bounded_by_them():
     assert np.max(np.abs(np.diff(v))) <= accel * H * (1 + 1e-9)
 
 
+@pytest.mark.parametrize(("rate", "accel"), [(1.0, 10.0), (5.0, 200.0)])
+def test_noise_on_the_reference_is_not_amplified(rate, accel):
+    """The reference's rate is estimated with its change limited to max_accel h per sample:
+    noise of 1e-3 on a step of 0.5 moves the output by about that much (with the plain
+    backward difference: an overshoot of 0.31 and 0.12, and 0.19 off the target)."""
+    rng = np.random.default_rng(3)
+    r = np.r_[np.zeros(100), np.full(39_900, 0.5)] + 1e-3 * rng.standard_normal(40_000)
+    x, v = TrajectoryShaper(rate, accel, H).run(r)
+    late = np.arange(len(r)) * H > 3.0
+    # measured: 1.1e-3, 3.4e-3 overshoot; 5.2e-4, 1.1e-3 off the target after the move
+    assert np.max(x) - 0.5 <= 5e-3
+    assert np.max(np.abs(x[late] - 0.5)) <= 2e-3
+    assert np.max(np.abs(v)) <= rate * (1 + 1e-12)
+
+
 def test_minimum_time_and_norms_against_closed_forms():
     assert minimum_time(1.0, 1.0, 10.0) == pytest.approx(1.1, rel=1e-15)
     assert minimum_time(0.05, 1.0, 10.0) == pytest.approx(2 * math.sqrt(0.005), rel=1e-15)
@@ -261,7 +276,7 @@ def test_state_save_and_restore_cover_the_shaping():
     assert again == first and restored.outputs.x_d == first_xd
     # and the shaping's state is what carries the move: without it the output differs
     vector = saved.vector.copy()
-    vector[ctrl.layout.shape] = [1.0, 0.0, 1.0]
+    vector[ctrl.layout.shape] = [1.0, 0.0, 1.0, 0.0]
     other = MTNController(params=params)
     other.set_state(ControllerState(saved.structure, vector))
     restored.set_state(saved)

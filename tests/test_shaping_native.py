@@ -25,7 +25,7 @@ from plant_models import HydraulicServo
 
 H = 1e-4
 OUTPUTS = ["u", *(f"x_d[{i}]" for i in range(1, 5)), "e", "nu", "inv_b_hat", "w_norm"]
-#: |native - Python| / max|Python| of every output (measured: at most 5.3e-12, in u, from the
+#: |native - Python| / max|Python| of every output (measured: at most 9.6e-12, in u, from the
 #: least-squares solve; the reference x_d at most 1.2e-13)
 TOLERANCE = 1e-9
 
@@ -214,3 +214,14 @@ def test_built_fmus_cosimulate_the_shaped_loop(built_fmus, native_fmus):
             scale = float(np.abs(pure[name]).max())
             assert np.abs(run[name] - pure[name]).max() <= TOLERANCE * scale, name
         assert np.max(np.abs(run["u"])) <= 0.25  # the demo's headroom
+
+
+def test_native_follows_the_core_on_a_noisy_reference(make, loop):
+    """The reference's rate estimate (its change limited to max_accel h per sample) on a
+    reference with noise of 1e-3: every sample takes the estimate's clipped branch."""
+    y, r = loop
+    noisy = r + 1e-3 * np.random.default_rng(7).standard_normal(len(r))
+    ctrl = make(2)
+    assert ctrl.initialize(**LIMITS) == 0
+    native = ctrl.run({"y": y, "y_ref": noisy}, OUTPUTS)
+    _assert_close(native, _core_run(_core(LIMITS), y, noisy))

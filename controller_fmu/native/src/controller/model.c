@@ -722,23 +722,29 @@ static void list_repr(const double *x, int count, char *msg, size_t size) {
 
 /* the reference shaping, TrajectoryShaper.step (mtn_fmu/shaping.py): the rate- and
    acceleration-limited filter of Zanasi, Guarino Lo Bianco and Tonielli (2000), with the
-   velocity limit as a clip of the acceleration; s = [x_s, v_s, r_{k-1}] advances with r */
+   velocity limit as a clip of the acceleration and the reference's rate estimated with its
+   change limited; s = [x_s, v_s, r_{k-1}, r_rate] advances with r */
 static double py_min(double a, double b) { return b < a ? b : a; } /* Python's min(a, b) */
 static double py_max(double a, double b) { return b > a ? b : a; } /* Python's max(a, b) */
 
 static void shape_step(const CtrlDerived *d, double s[CTRL_SHAPE], double r) {
     const double h = d->h, rate = d->max_rate, x = s[0], v = s[1], r_prev = s[2];
-    double accel = d->max_accel, e, e_dot, z, z_dot, m, sign_z, sigma, a, v_next;
+    double r_rate = s[3], accel = d->max_accel, step, e, e_dot, z, z_dot, m, sign_z, sigma, a;
+    double v_next;
     if (accel <= 0.0) { /* a rate limiter (both 0 never comes here: no shaping) */
         const double dx = py_min(py_max(r - x, -rate * h), rate * h);
         s[0] = x + dx;
         s[1] = dx / h;
         s[2] = r;
+        s[3] = 0.0;
         return;
     }
     if (rate > 0.0) accel = py_min(accel, rate / h);
+    step = accel * h;
+    r_rate += py_min(py_max((r - r_prev) / h - r_rate, -step), step);
+    if (rate > 0.0) r_rate = py_min(py_max(r_rate, -rate), rate);
     e = (x - r) / accel;
-    e_dot = (v - (r - r_prev) / h) / accel;
+    e_dot = (v - r_rate) / accel;
     z = (e / h + 0.5 * e_dot) / h;
     z_dot = e_dot / h;
     m = floor(0.5 * (1.0 + sqrt(1.0 + 8.0 * fabs(z))));
@@ -753,6 +759,7 @@ static void shape_step(const CtrlDerived *d, double s[CTRL_SHAPE], double r) {
     s[0] = x + 0.5 * h * (v + v_next);
     s[1] = v_next;
     s[2] = r;
+    s[3] = r_rate;
 }
 
 static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *ders,
@@ -799,6 +806,7 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
         head[lay->shape] = start;
         head[lay->shape + 1] = 0.0;
         head[lay->shape + 2] = y_ref;
+        head[lay->shape + 3] = 0.0;
         head[lay->z_hat] = d->observe_error ? y - start : y;
         for (i = 1; i <= N; i++) head[lay->z_hat + i] = 0.0;
     }
@@ -809,6 +817,7 @@ static FmuStatus ctrl_step(ModelData *m, double y, double y_ref, const double *d
         shape_next[0] = y_ref;
         shape_next[1] = 0.0;
         shape_next[2] = y_ref;
+        shape_next[3] = 0.0;
     } else {
         const double x_now = head[lay->shape], v_now = head[lay->shape + 1];
         for (i = 0; i < CTRL_SHAPE; i++) shape_next[i] = head[lay->shape + i];

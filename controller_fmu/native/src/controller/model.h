@@ -16,7 +16,7 @@
 #define CTRL_FILTER_MAX 3 /* filter.order in 1..3 */
 #define CTRL_REF_MAX 8    /* reference.order in n..8 */
 #define CTRL_HEAD 7 /* k, initialised, saturated, zn_prev, u_prev, zd_prev, prior_prev */
-#define CTRL_SHAPE 3 /* the reference shaping (mtn_fmu.shaping): x_s, v_s, y_ref of the last sample */
+#define CTRL_SHAPE 4 /* the reference shaping (mtn_fmu.shaping): x_s, v_s, last y_ref, its rate */
 #define CTRL_STATE_MAX                                                                    \
     (CTRL_HEAD + 4 * CTRL_FILTER_MAX + (CTRL_N + 1) + CTRL_REF_MAX + CTRL_SHAPE +          \
      CTRL_FILTER_MAX * CTRL_TERMS + 2 * CTRL_TERMS + 4 * CTRL_TERMS + 4 * CTRL_TERMS * CTRL_TERMS)
