@@ -63,6 +63,14 @@ class FmuVariable:
     unit: str = ""
     #: dotted path of the core parameter this variable sets (parameters only)
     target: str = ""
+    #: outputs only: the inputs it depends on directly (FMI ``dependencies``); ``()`` for
+    #: none (computed in ``doStep``, no direct feedthrough), ``None`` not declared (which
+    #: FMI reads as "depends on every input")
+    dependencies: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.dependencies is not None and self.causality != "output":
+            raise ValueError(f"{self.name}: only an output declares dependencies")
 
     @property
     def initial(self) -> str | None:
@@ -191,8 +199,13 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
     outputs = [i for i, v in enumerate(spec.variables) if v.causality == "output"]
     if outputs:
         node = SubElement(structure, "Outputs")
+        index = {v.name: i + 1 for i, v in enumerate(spec.variables)}
         for i in outputs:
-            SubElement(node, "Unknown", {"index": str(i + 1)})
+            attrs = {"index": str(i + 1)}
+            deps = spec.variables[i].dependencies
+            if deps is not None:
+                attrs["dependencies"] = " ".join(str(index[name]) for name in deps)
+            SubElement(node, "Unknown", attrs)
         # Co-Simulation: outputs with initial="calculated" are the initial unknowns
         initial = [i for i in outputs if spec.variables[i].initial == "calculated"]
         if initial:

@@ -10,6 +10,7 @@ are not FMU parameters.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -94,7 +95,9 @@ def _io_variables(n: int) -> list[FmuVariable]:
             "saturated", "Boolean", "output", "discrete", None, "u was clipped to its limits"
         ),
     ]
-    return out
+    # No direct feedthrough: every output is computed in doStep from the inputs at the
+    # step's start and held until the next doStep; setting y or y_ref changes none.
+    return [dataclasses.replace(v, dependencies=()) if v.causality == "output" else v for v in out]
 
 
 def _resolved_vectors(n: int, params: MTNParameters) -> dict[str, tuple[float, ...]]:

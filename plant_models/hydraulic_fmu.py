@@ -53,12 +53,29 @@ def plant_spec(options: dict[str, Any] | None = None) -> FmuSpec:
         FmuVariable(
             "u", "Real", "input", "continuous", 0.0, "Servo-valve input, held over the step"
         ),
-        FmuVariable("y", "Real", "output", "continuous", None, "Measured output y = x[1]", "m"),
+        # the outputs are the state after the step: no direct feedthrough from u
+        FmuVariable(
+            "y",
+            "Real",
+            "output",
+            "continuous",
+            None,
+            "Measured output y = x[1]",
+            "m",
+            dependencies=(),
+        ),
     ]
     units = ("m", "m/s", "m/s2")
     variables += [
         FmuVariable(
-            f"x[{i}]", "Real", "output", "continuous", None, _STATE_TEXT[i - 1], units[i - 1]
+            f"x[{i}]",
+            "Real",
+            "output",
+            "continuous",
+            None,
+            _STATE_TEXT[i - 1],
+            units[i - 1],
+            dependencies=(),
         )
         for i in range(1, 4)
     ]

@@ -649,8 +649,13 @@ def model_description_fmi3(model: NativeModel, token: str) -> str:
             SubElement(node, "Start", {"value": str(var.start)})
     structure = SubElement(root, "ModelStructure")
     outputs = [vr for vr, v in enumerate(table) if v.causality == "output"]
+    refs = {v.name: vr for vr, v in enumerate(table)}
     for vr in outputs:
-        SubElement(structure, "Output", {"valueReference": str(vr)})
+        attrs = {"valueReference": str(vr)}
+        deps = table[vr].dependencies
+        if deps is not None:
+            attrs["dependencies"] = " ".join(str(refs[name]) for name in deps)
+        SubElement(structure, "Output", attrs)
     for vr in outputs:
         if table[vr].initial == "calculated":
             SubElement(structure, "InitialUnknown", {"valueReference": str(vr), "dependencies": ""})
