@@ -1,8 +1,17 @@
 """The controller FMU's slave: registers the table's variables, delegates to the core.
 
-Timing: at ``doStep(t_k, H)`` the inputs ``y`` and ``y_ref`` are read as sampled at
-``t_k``; the controller takes ``H / sample_time`` samples with them held and the output
-``u`` is meant to be held by the plant over ``[t_k, t_k + H)``. A master that steps the
+Timing, as a discrete block of sample time ``h`` (``sample_time``): the sample instants
+are ``t_0 + j h`` from the experiment's start time ``t_0``. The ``doStep(t, H)`` whose
+interval ``[t, t + H)`` holds a sample instant takes a sample: it reads ``y`` and
+``y_ref`` at ``t``, the communication point at or just before the instant, and sets
+``u`` (and the other outputs), meant to be held by the plant from ``t``. The other steps
+hold the outputs. So any communication step ``H <= h``, aligned or not, regular or not,
+runs the controller once per sample instant (at ``H = h``: one sample per step, as
+before). The rule needs no memory of earlier steps, so a master that restores a state or
+restarts its time is served the same way. A communication point up to
+:data:`~controller_fmu.variables.SAMPLE_TOLERANCE` ``h`` after an instant counts as at it
+(a master's rounded time). A step longer than ``h`` is refused
+(:func:`~controller_fmu.variables.coarse_step_message`). A master that steps the
 controller before the plant at each communication point (Gauss-Seidel, as the project's
 runner does) adds no delay; a master that steps both in parallel adds one step.
 """
@@ -16,7 +25,8 @@ from typing import Any
 # the project's base class is imported under that name.
 from controller_fmu.slave_base import TableSlave as Fmi2Slave
 from controller_fmu.variables import (
-    MAX_SAMPLES_PER_STEP,
+    SAMPLE_TOLERANCE,
+    coarse_step_message,
     controller_spec,
     parameters_from_file_values,
     parameters_from_values,
@@ -39,6 +49,7 @@ class MTNControllerSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self.structure = ControllerStructure(**self.spec.build_options)
         self.controller: MTNController | None = None
+        self.start_time = 0.0  # t_0 of the sample instants (setupExperiment's)
         vr, n = self.vr, self.structure.n
         self._in = (vr["y"], vr["y_ref"])
         self._ders = [vr[f"y_ref_der[{i}]"] for i in range(1, n + 1)]
@@ -51,6 +62,11 @@ class MTNControllerSlave(Fmi2Slave):
         if names != expected:
             raise RuntimeError(f"controller output table out of order: {names}")
         self._write_outputs(None)
+
+    def setup_experiment(
+        self, start_time: float, stop_time: float | None, tolerance: float | None
+    ) -> None:
+        self.start_time = float(start_time)
 
     def build_model(self, values: dict[str, Any]) -> None:
         self.controller = MTNController(
@@ -69,34 +85,21 @@ class MTNControllerSlave(Fmi2Slave):
         ctrl = self.controller
         if not (math.isfinite(current_time) and math.isfinite(step_size)):
             raise ValueError("the communication point and step must be finite")
-        needed = step_size / ctrl.h
-        if needed > MAX_SAMPLES_PER_STEP + 0.5:  # refused at once, not taken
-            count = f"{needed:.0f}" if needed < 1e9 else f"{needed:.3g}"
-            raise ValueError(
-                f"communication step {step_size!r} s needs {count} controller samples, more "
-                f"than the limit of {MAX_SAMPLES_PER_STEP} per doStep (sample_time = {ctrl.h!r} s)"
-            )
-        samples = round(step_size / ctrl.h)
-        if samples < 1 or abs(samples * ctrl.h - step_size) > 1e-9 * step_size:
-            raise ValueError(
-                f"communication step {step_size!r} s is not a whole number of controller "
-                f"samples (sample_time = {ctrl.h!r} s)"
-            )
+        if not step_size > 0.0:
+            raise ValueError(f"the communication step must be > 0, got {step_size!r} s")
+        refused = coarse_step_message(step_size, ctrl.h)
+        if refused:
+            raise ValueError(refused)
+        # a sample instant t_0 + j h in [t, t + H) (one at most): sample now, else hold (in
+        # float64 as the native FMU computes it)
+        position = (current_time - self.start_time) / ctrl.h
+        first = float(math.ceil(position - SAMPLE_TOLERANCE))
+        if not first < position + step_size / ctrl.h - SAMPLE_TOLERANCE:
+            return  # between samples: the outputs are held
         values = self.values
         y, y_ref = values[self._in[0]], values[self._in[1]]
         ders = tuple(values[i] for i in self._ders) if self._external else None
-        # a controller that diverged earlier refuses before it changes anything: no roll
-        # back (set_state would clear the mark and leave its non-finite state unmarked)
-        if samples == 1 or ctrl.diverged:
-            ctrl.step(y, y_ref, ders)
-        else:  # roll back on a failure inside the step, so that nothing is lost
-            saved = ctrl.get_state()
-            try:
-                for _ in range(samples):
-                    ctrl.step(y, y_ref, ders)
-            except Exception:
-                ctrl.set_state(saved)
-                raise
+        ctrl.step(y, y_ref, ders)
         self._write_outputs(ctrl.outputs)
 
     def _write_outputs(self, out) -> None:

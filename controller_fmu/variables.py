@@ -23,8 +23,9 @@ from mtn_fmu.parameters import (
 )
 
 __all__ = [
-    "MAX_SAMPLES_PER_STEP",
     "MODEL_IDENTIFIER",
+    "SAMPLE_TOLERANCE",
+    "coarse_step_message",
     "controller_spec",
     "parameter_values",
     "parameters_from_file_values",
@@ -33,12 +34,35 @@ __all__ = [
 
 MODEL_IDENTIFIER = "MTNController"
 
-#: The most controller samples one ``doStep`` takes: 10 s of the default 0.1 ms sample time
-#: (its computing time: ``python benchmarks/bench_native.py``, part 3). A longer communication step
-#: is refused at once with a message naming this limit, instead of keeping the host busy
-#: for as long as ``H / sample_time`` samples take (``doStep(t, 1e300)`` would never
-#: return). Both the Python and the native controller FMU apply it.
-MAX_SAMPLES_PER_STEP = 100_000
+#: A communication point this fraction of ``sample_time`` or less after a sample instant
+#: counts as at it (the step that starts there takes the sample), and a step this much
+#: longer than ``sample_time`` is taken: a master's time may carry rounding (``t += H``
+#: drifts by ~1e-10 s over 1e5 steps). Both the Python and the native controller FMU use it.
+SAMPLE_TOLERANCE = 1e-3
+
+
+def coarse_step_message(step_size: float, sample_time: float) -> str | None:
+    """Why a communication step ``step_size`` longer than ``sample_time`` is refused, or
+    ``None`` when the controller can take it.
+
+    The controller samples ``y`` once per ``sample_time`` (at the communication point at
+    or just before each sample instant); a longer step would hold ``y`` over several
+    samples, which the design does not take (measured with the native FMUs, 1 s step:
+    RMSE 0.0857 at ``h``, 0.1157 at ``2 h`` with MAE 3.5 times larger, divergence at
+    14.5 ms at ``5 h``). The Python FMU, the native FMUs and ``mtn-fmu cosim`` (before
+    ``t = 0``) give this message.
+    """
+    if step_size <= sample_time * (1.0 + SAMPLE_TOLERANCE):
+        return None
+    return (
+        f"communication step {step_size!r} s is longer than sample_time = {sample_time!r} s "
+        f"({step_size / sample_time:.3g} samples): the controller samples y once per "
+        f"sample_time and cannot hold it over several samples; use a communication step "
+        f"<= {sample_time!r} s, or a controller designed for {step_size!r} s "
+        f"(mtn-fmu tune --sample-time {step_size!r}, or mtn-fmu build --parameters "
+        f"FILE.toml with sample_time = {step_size!r})"
+    )
+
 
 #: Parameters that exist only to derive another in Python; the FMU exposes the result.
 NOT_EXPOSED = ("differentiator.gains", "control.error_pole", "scaling.y_scale", "scaling.rate")

@@ -257,6 +257,22 @@ def _default_step(fmu: _Fmu) -> float | None:
     return None if ex is None or ex.stepSize is None else float(ex.stepSize)
 
 
+def _check_sample_time(ctrl: _Fmu, h: float, values: Mapping[str, ParameterValue]) -> None:
+    """Refuse at set-up, before ``t = 0``, a communication step the controller FMU would
+    refuse at its first ``doStep`` (longer than its ``sample_time``)."""
+    from controller_fmu.variables import coarse_step_message
+
+    start = next(
+        (v.start for v in ctrl.description.modelVariables if v.name == "sample_time"), None
+    )
+    sample_time = values.get("sample_time", start)
+    if not isinstance(sample_time, (int, float)) or not 0 < sample_time < math.inf:
+        return  # not this project's controller, or a value its initialisation refuses
+    message = coarse_step_message(h, float(sample_time))
+    if message:
+        raise ValueError(message)
+
+
 def cosimulate(
     controller_fmu: str | Path,
     plant_fmu: str | Path,
@@ -348,6 +364,7 @@ def cosimulate(
         steps = round(span / h)
         if abs(steps * h - span) > 1e-9 * span:
             raise ValueError(f"stop_time - start_time = {span} is not a multiple of {h}")
+        _check_sample_time(ctrl, h, controller_parameters or {})
         if not (math.isfinite(drive_scale) and drive_scale != 0):
             raise ValueError(f"drive_scale must be a finite number other than 0, got {drive_scale}")
 

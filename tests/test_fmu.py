@@ -98,18 +98,23 @@ def test_controller_slave_steps_like_the_core():
     assert slave.get_real([vr["nu"]]) == [core.outputs.nu]
 
 
-def test_controller_slave_takes_several_samples_per_step():
+def test_controller_slave_samples_once_per_sample_time():
+    """Steps of h / 4 from t = 0: a sample at each instant with the inputs then, the
+    outputs held between; a step longer than h is refused, naming the fix."""
     slave = _slave(MTNControllerSlave)
     core = MTNController()
     vr = slave.vr
-    slave.set_real([vr["y"], vr["y_ref"]], [0.2, 1.0])
-    assert slave.do_step(0.0, 5 * H)
-    for _ in range(5):
-        u = core.step(0.2, 1.0)
-    assert slave.get_real([vr["u"]]) == [u]
-    # a step that is not a whole number of samples is refused, and logged
-    assert not slave.do_step(5 * H, 1.5 * H)
-    assert "not a whole number" in slave.log_queue[-1].msg
+    for k in range(10):
+        for j in range(4):
+            slave.set_real([vr["y"], vr["y_ref"]], [0.02 * k + j, 1.0])
+            assert slave.do_step((4 * k + j) * H / 4, H / 4)
+            if j == 0:
+                core.step(0.02 * k, 1.0)
+            assert slave.get_real([vr["u"]]) == [core.outputs.u]
+    assert not slave.do_step(10 * H, 1.5 * H)
+    message = slave.log_queue[-1].msg
+    assert "longer than sample_time = 0.0001 s" in message
+    assert "mtn-fmu tune --sample-time 0.00015" in message
 
 
 def test_controller_slave_bad_parameter_is_reported_not_raised():

@@ -76,7 +76,7 @@ from controller_fmu.native.build import (
     native_fmu_name,
 )
 from controller_fmu.native.host_loop import host_arguments, parse_host_output
-from controller_fmu.variables import controller_spec, parameters_from_values
+from controller_fmu.variables import coarse_step_message, controller_spec, parameters_from_values
 from mtn_fmu import (
     ControllerStructure,
     MTNController,
@@ -737,23 +737,25 @@ def test_diverging_state_is_discarded_then_reset(make, recorded, version):
 
 
 @VERSIONS
-def test_several_samples_per_communication_step(make, recorded, version):
+def test_a_finer_communication_step_samples_once_per_sample_time(make, recorded, version):
+    """Steps of h / 5: the step at each sample instant takes the sample, the others hold
+    the outputs and do not read the inputs; a step longer than h is refused."""
     y, r = recorded["step"]
     ctrl = make("MTNController", version)
     assert ctrl.initialize() == 0
     core = MTNController()
+    z_names = [f"z_hat[{i}]" for i in range(1, 5)]
     for k in range(20):
-        ctrl.set(y=y[k], y_ref=r[k])
-        assert ctrl.step(k * 5 * H, 5 * H) == 0
-        for _ in range(5):
-            core.step(y[k], r[k])
-        z = ctrl.get([f"z_hat[{i}]" for i in range(1, 5)])
-        assert z == list(core.outputs.z_hat)
-        assert ctrl.get(["u"])[0] == pytest.approx(core.outputs.u, rel=1e-12, abs=1e-18)
+        for j in range(5):
+            ctrl.set(y=y[k] + j, y_ref=r[k])  # read only at j = 0, the sample instant
+            assert ctrl.step((5 * k + j) * H / 5, H / 5) == 0
+            if j == 0:
+                core.step(y[k], r[k])
+            assert ctrl.get(z_names) == list(core.outputs.z_hat)
+            assert ctrl.get(["u"])[0] == pytest.approx(core.outputs.u, rel=1e-12, abs=1e-18)
     assert ctrl.step(100 * H, 1.5 * H) == DISCARD
-    assert ctrl.records[-1][2].endswith(
-        f"communication step {1.5 * H!r} s is not a whole number of controller samples "
-        f"(sample_time = {H!r} s)"
+    assert ctrl.records[-1][2] == (
+        f"step at t={100 * H!r} refused: {coarse_step_message(1.5 * H, H)}"
     )
 
 

@@ -14,8 +14,8 @@ run), so that a crash fails a test instead of ending pytest:
 * hostile calls: NULL arrays, nvr against nValues, unknown value references, strings of
   1 MB and of bytes that are not UTF-8, hostile instance names, tokens and resource
   locations, foreign FMU states, steps of nan, inf, 0, < 0, 1.5 samples and ``1e300`` s
-  (issue 14's hang: refused at once, naming the limit of
-  :data:`~controller_fmu.variables.MAX_SAMPLES_PER_STEP` samples);
+  (issue 14's hang: refused at once, as every step longer than ``sample_time``, by
+  :func:`~controller_fmu.variables.coarse_step_message`);
 * the same against ASan/UBSan builds (clang), and ``test_native_fmu.py``'s back-to-back,
   C-host and state tests run once against them;
 * the libFuzzer fuzzers, one per native FMU, for :data:`FUZZ_SECONDS` each from the
@@ -41,7 +41,6 @@ from conftest import SANITIZED_NATIVE
 from controller_fmu.native.build import asan_runtime
 from controller_fmu.native.fuzz import (
     CORPUS_DIR,
-    FUZZ_MAX_SAMPLES_PER_STEP,
     TARGETS,
     build_fuzzer,
     regression_inputs,
@@ -49,7 +48,7 @@ from controller_fmu.native.fuzz import (
     run_fuzzer,
     seed_programs,
 )
-from controller_fmu.variables import MAX_SAMPLES_PER_STEP
+from controller_fmu.variables import coarse_step_message
 from mtn_fmu import MTNController
 from mtn_fmu.controller import ControllerState
 
@@ -248,13 +247,10 @@ def test_hostile_calls_are_refused_and_the_host_answers(flavour):
                         f"fmi3{case}: valueReferences and values must not be NULL",
                     ]
         if identifier == "MTNController":
-            assert result["step 1e300"][:2] == [2, _limit_message(1e300, "1e+304")]
-            assert result.get("step of the most samples", [0])[0] == 0
-            needed = MAX_SAMPLES_PER_STEP + 1
-            assert result["step of one sample more"][:2] == [
-                2,
-                _limit_message((MAX_SAMPLES_PER_STEP + 1) * 1e-4, str(needed), t=2.0),
-            ]
+            assert result["step 1e300"][:2] == [2, _limit_message(1e300)]
+            assert result["step 1.5 samples"][:2] == [2, _limit_message(1.5e-4)]
+            assert result["step of one sample"][0] == 0
+            assert result["step of two samples"][:2] == [2, _limit_message(2e-4, t=2.0)]
             law = "estimator.law must be one of ('gradient', 'least_squares'), got"
             assert result["string of 1 MB"][:2] == [0, 2]
             assert result["string of 1 MB"][2].endswith(f"{law} '{'x' * 63}...'")
@@ -270,12 +266,8 @@ def test_hostile_calls_are_refused_and_the_host_answers(flavour):
             assert result["step 1.5 samples"][0] == 0
 
 
-def _limit_message(h: float, needed: str, t: float = 0.0) -> str:
-    return (
-        f"step at t={t!r} refused: communication step {h!r} s needs {needed} controller "
-        f"samples, more than the limit of {MAX_SAMPLES_PER_STEP} per doStep "
-        "(sample_time = 0.0001 s)"
-    )
+def _limit_message(h: float, t: float = 0.0) -> str:
+    return f"step at t={t!r} refused: {coarse_step_message(h, 1e-4)}"
 
 
 # --------------------------------------------------------------------------------------
@@ -363,10 +355,6 @@ def test_committed_seeds_are_the_seed_programs(target):
     assert committed == seed_programs(model)
 
 
-def test_the_fuzzers_limit_is_below_the_release_limit():
-    assert FUZZ_MAX_SAMPLES_PER_STEP < MAX_SAMPLES_PER_STEP
-
-
 # --------------------------------------------------------------------------------------
 # the Python FMUs (PythonFMU)
 # --------------------------------------------------------------------------------------
@@ -400,7 +388,7 @@ def test_python_fmus_survive_corrupted_states_and_bad_calls(built_fmus):
         assert result["step after a failed initialisation"][0] == 2
         assert result["after reset"][2]
     controller = report["MTNController.fmu"]
-    assert controller["step 1e300"][1] == _limit_message(1e300, "1e+304")
+    assert controller["step 1e300"][1] == _limit_message(1e300)
     assert controller["set string NULL"][:2] == [0, 2]
     assert controller["set string NULL"][3]
 

@@ -56,7 +56,7 @@ from controller_fmu.export import (
     model_description_xml,
     pretty_xml,
 )
-from controller_fmu.variables import MAX_SAMPLES_PER_STEP, controller_spec
+from controller_fmu.variables import SAMPLE_TOLERANCE, controller_spec
 from mtn_fmu.parameters import ControllerStructure, MTNParameters
 
 __all__ = [
@@ -364,7 +364,7 @@ class NativeModel:
     directory : str
         Subfolder of :data:`SOURCE_DIR` with ``model.c`` and ``model.h``.
     constants : mapping
-        ``#define``s of the generated header (integers, or strings as C literals).
+        ``#define``s of the generated header (integers, floats, or strings as C literals).
     families : tuple of str
         Vector variables (``name[1]``, ``name[2]``, ..) the C model addresses as
         ``VR_<NAME>_FIRST + i``; each gets ``_FIRST`` and ``_COUNT`` (0 when absent).
@@ -372,7 +372,7 @@ class NativeModel:
 
     spec: FmuSpec
     directory: str
-    constants: Mapping[str, int | str]
+    constants: Mapping[str, int | float | str]
     families: tuple[str, ...]
 
     @property
@@ -407,7 +407,7 @@ def controller_model(
             "MTN_APPROXIMATOR": structure.approximator,
             "MTN_CENTRES": structure.centres,
             "MTN_HIDDEN": structure.hidden,
-            "MTN_MAX_SAMPLES_PER_STEP": MAX_SAMPLES_PER_STEP,
+            "MTN_SAMPLE_TOLERANCE": SAMPLE_TOLERANCE,
         },
         families=(
             "y_ref_der",
@@ -523,7 +523,14 @@ def variables_header(model: NativeModel, token: str) -> str:
         f"#define INSTANTIATION_TOKEN {_c_string(token)}",
     ]
     for key, value in model.constants.items():
-        lines.append(f"#define {key} {_c_string(value) if isinstance(value, str) else int(value)}")
+        text = (
+            _c_string(value)
+            if isinstance(value, str)
+            else _c_real(value)
+            if isinstance(value, float)
+            else str(int(value))
+        )
+        lines.append(f"#define {key} {text}")
     lines += ["", f"#define N_VARIABLES {len(table)}", "", "enum {"]
     lines += [f"    {name} = {vr}," for vr, name in enumerate(names)]
     lines += ["};", ""]

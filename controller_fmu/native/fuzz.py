@@ -22,7 +22,6 @@ runs each target for a few seconds (``tests/test_native_robustness.py``).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import re
 import subprocess
 import sys
@@ -44,7 +43,6 @@ from controller_fmu.native.build import (
 __all__ = [
     "CORPUS_DIR",
     "FUZZ_FLAGS",
-    "FUZZ_MAX_SAMPLES_PER_STEP",
     "HARNESS",
     "REGRESSION_DIR",
     "TARGETS",
@@ -84,24 +82,13 @@ FUZZ_FLAGS: tuple[str, ...] = (
     "-fno-sanitize-recover=all",
 )
 
-#: libFuzzer options of every run: inputs up to 4 KiB, no input may take 20 s (the limit on
-#: samples per step keeps a step short), a leak is a failure.
+#: libFuzzer options of every run: inputs up to 4 KiB, no input may take 20 s (a step takes
+#: one controller sample at most), a leak is a failure.
 _LIBFUZZER_OPTIONS = ("-max_len=4096", "-timeout=20", "-detect_leaks=1", "-print_final_stats=1")
 
 
-#: The fuzzers' limit on controller samples per doStep, below the release build's
-#: :data:`~controller_fmu.variables.MAX_SAMPLES_PER_STEP`: the check is the same code, and
-#: an input of many steps of the largest size stays well inside libFuzzer's timeout under
-#: the sanitisers.
-FUZZ_MAX_SAMPLES_PER_STEP = 1000
-
-
 def _model(name: str) -> NativeModel:
-    if name == "plant":
-        return plant_model()
-    model = controller_model()
-    constants = {**model.constants, "MTN_MAX_SAMPLES_PER_STEP": FUZZ_MAX_SAMPLES_PER_STEP}
-    return dataclasses.replace(model, constants=constants)
+    return plant_model() if name == "plant" else controller_model()
 
 
 def build_fuzzer(target: str, output_dir: str | Path, compiler: str | None = None) -> Path:

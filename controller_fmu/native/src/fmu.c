@@ -342,7 +342,9 @@ FmuStatus fmu_do_step(FmuInstance *fmu, const char *function, double t, double h
         fmu_log(fmu, FMU_ERROR, "%s: the communication point and step must be finite", function);
         return FMU_ERROR;
     }
-    status = model_do_step(&fmu->data.model, &fmu->data.values, t, h, reason, sizeof(reason));
+    /* the model sees the time from the start: the controller's sample instants are k h */
+    status = model_do_step(&fmu->data.model, &fmu->data.values, t - fmu->data.start_time, h,
+                           reason, sizeof(reason));
     if (status > FMU_WARNING) {
         fmu_repr(t, text, sizeof(text));
         fmu_log(fmu, status, "step at t=%s refused: %s", text, reason);

@@ -12,13 +12,13 @@
  *   messages; an invalid one is logged (logStatusError) and returns an error status,
  *   after which every doStep is refused with the message;
  * - a step the model refuses (a non-finite input, a diverging state, a communication step
- *   that is not a whole number of samples) returns discard with the message in
+ *   longer than the controller's sample time) returns discard with the message in
  *   logStatusDiscard, the state as before the step; the host keeps running;
  * - the FMU state is a copy of the instance data (values, mode, model state), so get,
  *   set and (de)serialisation continue bit for bit;
  * - nothing a host passes is trusted (issue 14): NULL pointers, value references, array
  *   counts, strings of any length and bytes, steps of any size (the controller takes at
- *   most MTN_MAX_SAMPLES_PER_STEP samples per call) and serialised states (a CRC-32 of the
+ *   most one sample per call) and serialised states (a CRC-32 of the
  *   whole state, then every field, count, enum value and index checked before use) are
  *   refused with a logged message and an error or discard status.
  *

@@ -22,8 +22,9 @@ FmuStatus model_initialize(ModelData *model, FmuValues *values, char *message, s
 /* a tunable parameter changed after initialisation: validate and apply, keep the state */
 FmuStatus model_retune(ModelData *model, FmuValues *values, char *message, size_t size);
 
-/* one communication step [t, t + h): read inputs, advance, write outputs. On FMU_DISCARD
-   the reason is in message and the state is as before the call. */
+/* one communication step [t, t + h), t from the experiment's start time: read inputs,
+   advance, write outputs. On FMU_DISCARD the reason is in message and the state is as
+   before the call. */
 FmuStatus model_do_step(ModelData *model, FmuValues *values, double t, double h,
                         char *message, size_t size);
 

@@ -918,55 +918,52 @@ static void write_outputs(FmuValues *v, const CtrlOutput *out) {
     v->integer[VR_SATURATED] = out->saturated;
 }
 
+/* The message of controller_fmu.variables.coarse_step_message: a communication step longer
+   than sample_time is refused (the controller would hold y over several samples). */
+static void coarse_step_message(double h, double sample_time, char *message, size_t size) {
+    char t1[40], t2[40];
+    fmu_repr(h, t1, sizeof(t1));
+    fmu_repr(sample_time, t2, sizeof(t2));
+    fmu_append(message, size, "communication step %s s is longer than sample_time = %s s ", t1,
+               t2);
+    fmu_append(message, size,
+               "(%.3g samples): the controller samples y once per sample_time and cannot hold "
+               "it over several samples; use a communication step <= %s s, or a controller "
+               "designed for %s s (mtn-fmu tune --sample-time %s, or mtn-fmu build "
+               "--parameters FILE.toml with sample_time = %s)",
+               h / sample_time, t2, t1, t1, t1);
+}
+
+/* As a discrete block of sample time d.h (controller_fmu/controller_slave.py): t is the
+   communication point from the experiment's start time; the step whose [t, t + h) holds
+   a sample instant j d.h takes a sample with the inputs at t, the others hold the
+   outputs. */
 FmuStatus model_do_step(ModelData *m, FmuValues *values, double t, double h, char *message,
                         size_t size) {
     const double y = values->real[VR_Y], y_ref = values->real[VR_Y_REF];
-    double ders[N], samples, k;
+    double ders[N], position, first;
     CtrlOutput out;
-    FmuStatus status = FMU_OK;
-    char t1[40], t2[40];
+    FmuStatus status;
+    char t1[40];
     int i;
-    (void)t;
     message[0] = '\0';
-    /* argument check (issue 14): the work of one call is bounded, a huge step is refused
-       at once instead of taking h / sample_time samples */
-    if (h / m->d.h > MTN_MAX_SAMPLES_PER_STEP + 0.5) {
-        /* the count as Python's f"{x:.0f}" below 1e9, else f"{x:.3g}" */
-        const double needed = h / m->d.h;
+    if (!(h > 0.0)) {
         fmu_repr(h, t1, sizeof(t1));
-        fmu_repr(m->d.h, t2, sizeof(t2));
-        fmu_append(message, size, needed < 1e9 ? "communication step %s s needs %.0f" :
-                                                 "communication step %s s needs %.3g",
-                   t1, needed);
-        fmu_append(message, size,
-                   " controller samples, more than the limit of %d per doStep (sample_time = %s s)",
-                   MTN_MAX_SAMPLES_PER_STEP, t2);
+        fmu_append(message, size, "the communication step must be > 0, got %s s", t1);
         return FMU_DISCARD;
     }
-    samples = nearbyint(h / m->d.h); /* Python's round(): to nearest, ties to even */
-    if (!(samples >= 1.0) || fabs(samples * m->d.h - h) > 1e-9 * h) {
-        fmu_repr(h, t1, sizeof(t1));
-        fmu_repr(m->d.h, t2, sizeof(t2));
-        fmu_append(message, size,
-                   "communication step %s s is not a whole number of controller samples "
-                   "(sample_time = %s s)",
-                   t1, t2);
+    /* one sample per call at most: the work of a call is bounded (issue 14) */
+    if (h > m->d.h * (1.0 + MTN_SAMPLE_TOLERANCE)) {
+        coarse_step_message(h, m->d.h, message, size);
         return FMU_DISCARD;
     }
+    /* a sample instant j h in [t, t + h_step) (one at most): sample now, else hold */
+    position = t / m->d.h;
+    first = ceil(position - MTN_SAMPLE_TOLERANCE);
+    if (!(first < position + h / m->d.h - MTN_SAMPLE_TOLERANCE))
+        return FMU_OK; /* between samples: the outputs are held */
     for (i = 0; i < N; i++) ders[i] = values->real[VR_Y_REF_DER_FIRST + i];
-    /* a controller that diverged earlier refuses before it changes anything: no roll back
-       (it would clear the mark and leave a non-finite state unmarked; found by fuzzing) */
-    if (samples == 1.0 || m->failed) {
-        status = ctrl_step(m, y, y_ref, ders, &out, message, size);
-    } else { /* roll back on a failure inside the step, so that nothing is lost */
-        memcpy(m->saved, m->state, sizeof(double) * (size_t)m->lay.size);
-        for (k = 0; k < samples && status == FMU_OK; k += 1.0)
-            status = ctrl_step(m, y, y_ref, ders, &out, message, size);
-        if (status != FMU_OK) {
-            memcpy(m->state, m->saved, sizeof(double) * (size_t)m->lay.size);
-            m->failed = 0;
-        }
-    }
+    status = ctrl_step(m, y, y_ref, ders, &out, message, size);
     if (status != FMU_OK) return status;
     write_outputs(values, &out);
     return FMU_OK;

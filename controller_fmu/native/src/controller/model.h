@@ -59,7 +59,6 @@ struct ModelDataTag {
     CtrlDerived d;
     CtrlLayout lay;
     double state[CTRL_STATE_MAX];
-    double saved[CTRL_STATE_MAX]; /* rollback of a step of several samples */
     double scratch[4 * CTRL_TERMS * CTRL_TERMS]; /* P + rho I and its Cholesky factor */
 };
 
