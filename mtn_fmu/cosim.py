@@ -265,10 +265,13 @@ def _check_sample_time(ctrl: _Fmu, h: float, values: Mapping[str, ParameterValue
     start = next(
         (v.start for v in ctrl.description.modelVariables if v.name == "sample_time"), None
     )
-    sample_time = values.get("sample_time", start)
-    if not isinstance(sample_time, (int, float)) or not 0 < sample_time < math.inf:
-        return  # not this project's controller, or a value its initialisation refuses
-    message = coarse_step_message(h, float(sample_time))
+    try:
+        sample_time = float(values.get("sample_time", start))  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return  # not this project's controller
+    if not 0 < sample_time < math.inf:
+        return  # a value the controller's initialisation refuses, naming it
+    message = coarse_step_message(h, sample_time)
     if message:
         raise ValueError(message)
 

@@ -4,9 +4,11 @@ and the commands of the guides."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
@@ -136,3 +138,175 @@ def test_setting_y_without_a_step_changes_no_output(built_fmus, native_fmus, tmp
         fmu.terminate()
         fmu.freeInstance()
     assert math.isfinite(before[0])
+
+
+# -- 2. the communication step against the sample time --------------------------------------
+
+
+@pytest.fixture(scope="module")
+def loop_at_h(native_fmus):
+    """The native loop at the controller's own step, 0.2 s of the unit step."""
+    from mtn_fmu import StepReference
+    from mtn_fmu.cosim import cosimulate
+
+    return cosimulate(
+        native_fmus[("MTNController", 2)],
+        native_fmus[("HydraulicServo", 2)],
+        StepReference(1.0),
+        0.2,
+        H,
+    ).data
+
+
+@pytest.mark.parametrize("divisor", [10, 3])
+def test_a_plant_master_at_a_fraction_of_h_runs_the_controller_at_h(
+    native_fmus, loop_at_h, divisor
+):
+    """A communication step h / 10 or h / 3: one sample per sample time, u held between;
+    the exact-hold plant then passes the sample instants where the loop at h does (to
+    rounding: its steps are composed of finer exact holds)."""
+    from mtn_fmu import StepReference
+    from mtn_fmu.cosim import cosimulate
+
+    fine = cosimulate(
+        native_fmus[("MTNController", 2)],
+        native_fmus[("HydraulicServo", 2)],
+        StepReference(1.0),
+        0.2,
+        H / divisor,
+    ).data
+    at_samples = fine[::divisor]
+    assert len(at_samples) == len(loop_at_h)
+    np.testing.assert_allclose(at_samples["u"], loop_at_h["u"], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(at_samples["y"], loop_at_h["y"], rtol=1e-9, atol=1e-12)
+    # u is held between the samples: each block of ``divisor`` steps from a sample instant
+    # repeats the u of its first
+    blocks = fine["u"][: divisor * (len(loop_at_h) - 1)].reshape(-1, divisor)
+    assert np.all(blocks == blocks[:, :1])
+
+
+def _irregular_steps(stop: float) -> list[float]:
+    """Communication steps of 0.3, 0.55, 0.15, 0.8 and 0.2 h in turn (none aligned)."""
+    pattern = (0.3, 0.55, 0.15, 0.8, 0.2)
+    points, k = [0.0], 0
+    while points[-1] < stop - 1e-12:
+        points.append(min(points[-1] + pattern[k % len(pattern)] * H, stop))
+        k += 1
+    return points
+
+
+@pytest.mark.parametrize("which", [0, 1, 2], ids=["python", "native-fmi2", "native-fmi3"])
+def test_an_irregular_step_samples_at_the_point_at_or_before_each_instant(
+    built_fmus, native_fmus, tmp_path, which
+):
+    """Irregular steps, none aligned with h: the controller samples at the communication
+    point t with t <= j h < t + H (one per instant, none skipped), with the inputs at t,
+    and holds its outputs at the others: replayed by the core from those inputs."""
+    from mtn_fmu import MTNController
+
+    path = _controller_paths(built_fmus, native_fmus)[which]
+    fmu, refs, _, fmi3 = _open(path, tmp_path)
+    core = MTNController()
+    points = _irregular_steps(40 * H)
+    sampled = []
+    try:
+        for k, (t, end) in enumerate(itertools.pairwise(points)):
+            y, y_ref = 0.01 * math.sin(7.0 * k), 1.0
+            _set(fmu, fmi3, [refs["y"], refs["y_ref"]], [y, y_ref])
+            fmu.doStep(t, end - t)
+            instant = math.ceil(t / H - 1e-9) * H
+            if instant < end - 1e-12:
+                sampled.append(t)
+                core.step(y, y_ref)
+            u = _get(fmu, fmi3, [refs["u"]])[0]
+            assert u == pytest.approx(core.outputs.u, rel=1e-12, abs=1e-18), t
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+    assert core.samples == len(sampled) == 40
+    # each sample at the point at or just before its instant, less than a step before
+    for j, t in enumerate(sampled):
+        assert j * H - 0.8 * H < t <= j * H + 1e-12
+
+
+def test_the_fmus_refuse_a_coarse_first_step_alike(built_fmus, native_fmus):
+    """2 h at the first doStep, through FMPy's ``simulate_fmu``: refused (discard) by the
+    Python and native FMUs with the same message, naming sample_time, the step and the
+    fix; FMPy ends the run at t = 0 (the native FMI 2.0 FMU reports ``fmi2Terminated``
+    after a discarded step, so FMPy does not retry it forever)."""
+    from fmpy import simulate_fmu
+    from fmpy.fmi1 import FMICallException
+
+    from controller_fmu.variables import coarse_step_message
+
+    expected = "step at t=0.0 refused: " + coarse_step_message(2 * H, H)
+    assert "sample_time = 0.0001 s" in expected and "step 0.0002 s" in expected
+    assert "mtn-fmu tune --sample-time 0.0002" in expected
+    assert "mtn-fmu build --parameters" in expected
+    for path in _controller_paths(built_fmus, native_fmus):
+        logged: list[bytes] = []
+        try:
+            result = simulate_fmu(
+                str(path),
+                stop_time=0.01,
+                output_interval=2 * H,
+                debug_logging=True,
+                logger=lambda *args, logged=logged: logged.append(args[-1]),
+            )
+        except FMICallException as exc:  # FMI 3.0: FMPy raises at the discard
+            assert exc.status == 2
+        else:
+            assert result["time"][-1] == 0.0
+        assert expected.encode() in logged, path.name
+
+
+@pytest.mark.parametrize(
+    ("step", "outcome"),
+    [
+        (H / 10, "RMSE 0.0854"),
+        (H / 3, "RMSE 0.0855"),
+        (H, "RMSE 0.0857"),
+        (2 * H, "refused"),
+        (5 * H, "refused"),
+    ],
+    ids=["h/10", "h/3", "h", "2h", "5h"],
+)
+def test_cosim_tracks_or_refuses_before_t0(native_fmus, tmp_path, step, outcome):
+    """``mtn-fmu cosim --step-size``: h / 10, h / 3 and h track (the guide's figures, 1 s
+    of the unit step), 2 h and 5 h are refused at set-up, before t = 0: no result file."""
+    import subprocess
+    import sys
+
+    csv = tmp_path / "r.csv"
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mtn_fmu.cli",
+            "cosim",
+            "--controller",
+            str(native_fmus[("MTNController", 2)]),
+            "--plant",
+            str(native_fmus[("HydraulicServo", 2)]),
+            "--stop-time",
+            "1",
+            "--step-size",
+            repr(step),
+            "--csv",
+            str(csv),
+            "--plot",
+            "",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    if outcome == "refused":
+        assert run.returncode == 2, run.stdout + run.stderr
+        assert "is longer than sample_time = 0.0001 s" in run.stderr
+        assert f"mtn-fmu tune --sample-time {step!r}" in run.stderr
+        assert "co-simulation stopped" not in run.stderr  # refused before any step
+        assert not csv.exists()
+    else:
+        assert run.returncode == 0, run.stderr
+        assert outcome in run.stdout

@@ -289,7 +289,7 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     CHECK(c);
     if (s == fmi2Terminated && value != NULL) {
-        *value = fmi2False;
+        *value = FMU->step_discarded ? fmi2True : fmi2False;
         return fmi2OK;
     }
     return (fmi2Status)fmu_unsupported(FMU, "fmi2GetBooleanStatus", "only fmi2Terminated is available");

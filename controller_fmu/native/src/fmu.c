@@ -328,6 +328,7 @@ FmuStatus fmu_do_step(FmuInstance *fmu, const char *function, double t, double h
     }
     if (!allowed(fmu, function, FMU_MODE_STEP)) return FMU_ERROR;
     reason[0] = '\0';
+    fmu->step_discarded = 1; /* until the step is taken */
     if (fmu->data.retune_pending) {
         status = model_retune(&fmu->data.model, &fmu->data.values, reason, sizeof(reason));
         if (status > FMU_WARNING) { /* the model keeps its old parameters */
@@ -351,6 +352,7 @@ FmuStatus fmu_do_step(FmuInstance *fmu, const char *function, double t, double h
         return status;
     }
     fmu->data.time = t + h; /* the end of this interval: never accumulated */
+    fmu->step_discarded = 0;
     return FMU_OK;
 }
 

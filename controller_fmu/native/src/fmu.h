@@ -62,6 +62,9 @@ typedef struct {
     FmuAllocate allocate;
     FmuRelease release;
     unsigned log_mask;
+    /* the last doStep was discarded: fmi2Terminated reads true, so that a master that
+       retries a discarded step (FMPy's simulate_fmu) ends the run instead of hanging */
+    int step_discarded;
     FmuData data;
 } FmuInstance;
 
