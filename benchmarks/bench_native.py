@@ -9,9 +9,6 @@
    native code (one ``doStep`` per 10 ms of recording, 100 substeps each inside the
    container; its coupling is Jacobi, so the plant sees ``u`` one sample later). Target:
    < 1 s. The pure-Python loop is timed for comparison.
-3. The longest communication step the native controller takes: one ``doStep`` of
-   :data:`~controller_fmu.variables.MAX_SAMPLES_PER_STEP` samples (10 s of the default
-   0.1 ms sample time), fed the unit step's ``y``; median of 5.
 
 The agreement of the native FMUs with the Python core (deterministic, not timing) is
 printed by ``python -m examples.native_agreement``.
@@ -284,27 +281,6 @@ def host_loop(native: dict[tuple[str, str], Path], folder: Path) -> float | None
     return parse_host_output(out).loops[0].us_per_step * 1e-6
 
 
-def longest_step(controller: Path) -> float:
-    """Median seconds of one doStep of MAX_SAMPLES_PER_STEP samples (y = 0.5, y_ref = 1)."""
-    from controller_fmu.variables import MAX_SAMPLES_PER_STEP
-
-    times = []
-    for _ in range(5):
-        s = Stepper(controller, "long")
-        port = s.port(["y", "y_ref"])
-        port[1][0], port[1][1] = 0.5, 1.0
-        s.setter(port)()
-        h = ctypes.c_double(MAX_SAMPLES_PER_STEP * H)
-        rest = s.step_args()[1:]
-        t0 = time.perf_counter()
-        status = s._do_step(s.comp, ctypes.c_double(0.0), h, *rest)
-        times.append(time.perf_counter() - t0)
-        s.free()
-        if status != 0:
-            raise RuntimeError(f"the longest step was refused (status {status})")
-    return statistics.median(times)
-
-
 def main(argv: list[str] | None = None) -> None:
     argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -374,14 +350,6 @@ def main(argv: list[str] | None = None) -> None:
         for label, mm in (("native (cosimulate)", m), ("pure Python", mr)):
             figures = f"RMSE {mm.rmse:.5f}  MAE {mm.mae:.5f}  MAPE {mm.mape:.4f} %"
             print(f"   metrics, {label:19s} {figures}")
-
-        from controller_fmu.variables import MAX_SAMPLES_PER_STEP
-
-        longest = longest_step(native[("MTNController", "2")])
-        print(
-            f"\n3. one doStep of {MAX_SAMPLES_PER_STEP} samples, native FMI 2.0: {longest:.3f} s "
-            "(median of 5)"
-        )
 
 
 if __name__ == "__main__":

@@ -310,3 +310,24 @@ def test_cosim_tracks_or_refuses_before_t0(native_fmus, tmp_path, step, outcome)
     else:
         assert run.returncode == 0, run.stderr
         assert outcome in run.stdout
+
+
+# -- 4. the guide's figures ---------------------------------------------------------------------
+
+
+def test_the_guides_count_the_parameters_of_the_model_description(built_fmus):
+    """Every count of tunable and fixed parameters in the guides is the model
+    description's (issue 22: the guide said 32 tunable where there are 38)."""
+    import re
+
+    md = read_model_description(str(built_fmus[0]))
+    params = [v for v in md.modelVariables if v.causality == "parameter"]
+    tunable = sum(v.variability == "tunable" for v in params)
+    root = Path(__file__).resolve().parent.parent
+    for name in ("docs/toolchains.md", "README.md"):
+        text = " ".join((root / name).read_text().split())
+        counts = re.findall(r"(\d+) (?:are `tunable`|tunable parameters)", text)
+        assert counts and {int(c) for c in counts} == {tunable}, (name, counts)
+        fixed = re.findall(r"(\d+) (?:are `fixed`|fixed ones)", text)
+        assert {int(c) for c in fixed} <= {len(params) - tunable}, (name, fixed)
+        assert f"{len(params)} for `n = 3`" in text
