@@ -187,11 +187,20 @@ def _reference(args: argparse.Namespace) -> Reference:
     raise UsageError(f"--reference must be step, sine or csv:FILE, got {kind!r}")
 
 
+def _default_fmu(given: str | None, identifier: str) -> Path:
+    """``given``, or ``dist/<identifier>-native-fmi2.fmu`` when it exists (no Python
+    needed by the host, what ``--ssp`` then packs), else the Python ``dist/<identifier>.fmu``."""
+    if given is not None:
+        return Path(given)
+    native = Path("dist") / f"{identifier}-native-fmi2.fmu"
+    return native if native.is_file() else Path("dist") / f"{identifier}.fmu"
+
+
 def cmd_cosim(args: argparse.Namespace) -> int:
     from mtn_fmu.cosim import CosimulationError, cosimulate
 
-    controller = Path(args.controller)
-    plant = Path(args.plant)
+    controller = _default_fmu(args.controller, "MTNController")
+    plant = _default_fmu(args.plant, "HydraulicServo")
     if args.build and not (controller.is_file() and plant.is_file()):
         from controller_fmu.build import build_all
 
@@ -241,6 +250,7 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     if args.ssp:
         from mtn_fmu.ssp import write_ssp
 
+        constant = args.reference == "step" and args.step_time == 0.0
         path = write_ssp(
             args.ssp,
             controller,
@@ -250,6 +260,8 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             controller_parameters=ctrl_params,
             plant_parameters=plant_params,
             stop_time=args.stop_time,
+            step_size=result.step_size,
+            reference_value=args.step_value if constant else None,
         )
         print(f"ssp: {path}")
     return EXIT_OK
@@ -559,11 +571,15 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("cosim", help="co-simulate the controller FMU with a plant FMU")
     c.add_argument(
         "--controller",
-        default="dist/MTNController.fmu",
-        help="controller FMU (default dist/MTNController.fmu; the native ones beside it)",
+        default=None,
+        help="controller FMU (default dist/MTNController-native-fmi2.fmu if built, else "
+        "dist/MTNController.fmu)",
     )
     c.add_argument(
-        "--plant", default="dist/HydraulicServo.fmu", help="plant FMU (default the hydraulic one)"
+        "--plant",
+        default=None,
+        help="plant FMU (default dist/HydraulicServo-native-fmi2.fmu if built, else "
+        "dist/HydraulicServo.fmu)",
     )
     c.add_argument("--build", action="store_true", help="build the FMUs first if missing")
     _add_structure_options(c)
@@ -606,7 +622,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--set-plant", action="append", default=[], metavar="NAME=VALUE")
     c.add_argument("--csv", default="out/cosim.csv", help="result CSV ('' for none)")
     c.add_argument("--plot", default="out/cosim.png", help="plot PNG ('' for none)")
-    c.add_argument("--ssp", default="", help="also write the loop as an SSP file")
+    c.add_argument(
+        "--ssp",
+        default="",
+        help="also write the loop as an SSP file (the FMUs that ran, the step size; a step "
+        "at t = 0 as the controller's start value, so that libcosim loads it)",
+    )
     c.add_argument("--debug-logging", action="store_true", help="FMU debug logging on")
     c.set_defaults(func=cmd_cosim)
 

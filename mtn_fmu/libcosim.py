@@ -29,10 +29,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mtn_fmu.cosim import CosimulationError, CosimulationResult, FmuLoadError
 
-__all__ = ["LibcosimLoop", "cosimulate_libcosim", "libcosim_version", "run_libcosim"]
+__all__ = [
+    "LibcosimLoop",
+    "cosimulate_libcosim",
+    "libcosim_version",
+    "run_libcosim",
+    "simulate_ssp_libcosim",
+]
 
 ParameterValue = float | int | bool | str
 
@@ -314,3 +321,91 @@ def cosimulate_libcosim(
         [LibcosimLoop(Path(controller_fmu), Path(plant_fmu), **loop)], stop_time, step_size
     )
     return result
+
+
+def simulate_ssp_libcosim(
+    ssp_file: str | Path,
+    stop_time: float,
+    record: Sequence[str] = ("plant.y", "controller.u"),
+) -> NDArray[np.void]:
+    """Load an SSP file (:func:`mtn_fmu.ssp.write_ssp`'s closed loop) with libcosim's own
+    SSP loader and run it with the step of its ``DefaultExperiment`` (the OSP
+    ``FixedStepAlgorithm`` annotation) to ``stop_time``.
+
+    Parameters
+    ----------
+    ssp_file : path
+        The ``.ssp`` archive.
+    stop_time : float
+        ``[0, T]``; a whole number of the file's steps.
+    record : sequence of str
+        ``"<component>.<variable>"`` Real variables to record.
+
+    Returns
+    -------
+    numpy structured array
+        ``time`` and the recorded columns, one row per communication point (row ``k``:
+        the values observed at ``t_k``, as in :func:`run_libcosim`).
+
+    Raises
+    ------
+    FmuLoadError
+        The file is missing, libcosim refuses it, or a recorded variable does not exist.
+    CosimulationError
+        libcosim stopped the run (an FMU refused a step).
+    """
+    import tempfile
+    import zipfile
+    from xml.etree import ElementTree
+
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    from mtn_fmu.ssp import OSP
+
+    path = Path(ssp_file)
+    if not path.is_file():
+        raise FmuLoadError(f"SSP file not found: {path}")
+    with tempfile.TemporaryDirectory(prefix="mtn_ssp_") as tmp:
+        with zipfile.ZipFile(path) as z:
+            z.extractall(tmp)
+        fixed = ElementTree.parse(Path(tmp) / "SystemStructure.ssd").find(
+            f".//{{{OSP}}}FixedStepAlgorithm"
+        )
+        if fixed is None:
+            raise FmuLoadError(f"{path.name} names no step size (osp:FixedStepAlgorithm)")
+        h_ns = round(float(fixed.get("baseStepSize", "nan")) * _NANO)
+        stop_ns = round(stop_time * _NANO)
+        steps = stop_ns // h_ns if h_ns > 0 else 0
+        if not (steps > 0 and steps * h_ns == stop_ns):
+            raise ValueError(f"stop_time {stop_time!r} is not a whole number of steps of {path}")
+        log_output_level(CosimLogLevel.ERROR)
+        try:  # libcosimpy signals a refused file with an assertion
+            execution = CosimExecution.from_ssp_file(tmp)
+        except AssertionError as exc:
+            raise FmuLoadError(f"libcosim cannot load {path.name}: {_last_error()}") from exc
+        observer = CosimObserver.create_time_series(buffer_size=steps + 1)
+        execution.add_observer(observer)
+        refs = []
+        for column in record:
+            component, _, name = column.partition(".")
+            index = execution.slave_index_from_instance_name(component)
+            variables = {v.name.decode(): v for v in execution.slave_variables(index)}
+            if name not in variables or variables[name].type != CosimVariableType.REAL.value:
+                raise FmuLoadError(f"{path.name}: no Real variable {column!r} to record")
+            refs.append((index, variables[name].reference))
+            observer.start_time_series(index, variables[name].reference, CosimVariableType.REAL)
+        if not execution.simulate_until(stop_ns):
+            status = execution.status()
+            raise CosimulationError(
+                f"libcosim stopped at t = {status.current_time / _NANO:.6g} s: {_last_error()}",
+                None,
+                [],
+            )
+        data = np.zeros(steps + 1, dtype=[(c, "f8") for c in ("time", *record)])
+        data["time"] = np.arange(steps + 1) * h_ns / _NANO
+        for (index, vr), column in zip(refs, record, strict=True):
+            data[column] = _samples(observer, index, vr, steps)
+    return data

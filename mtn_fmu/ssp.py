@@ -1,12 +1,22 @@
 """An SSP 1.0 package of the closed loop (controller FMU + plant FMU), for SSP tools.
 
-The system has one input connector, the reference (``y_ref``), and one output, the plant
-output. Both FMUs are copied into ``resources/``; parameter overrides become inline
-``ParameterBindings``, typed from the FMUs' model descriptions. FMPy can simulate it with
-:func:`fmpy.ssp.simulation.simulate_ssp`
-(which steps all components in parallel and so adds one communication step of delay
-around the loop, unlike :func:`mtn_fmu.cosim.cosimulate`) but does not apply parameter
-bindings: pass them to it as its ``parameter_set`` argument.
+Both FMUs are copied into ``resources/``; parameter overrides become inline
+``ParameterBindings``, typed from the FMUs' model descriptions. The ``DefaultExperiment``
+carries the stop time and, as the OSP annotation libcosim reads
+(``osp:FixedStepAlgorithm baseStepSize``), the communication step.
+
+With a constant reference (``reference_value``, the unit step at ``t = 0`` of
+``mtn-fmu cosim``) the system is closed: no system connector, every connection from one
+FMU to the other, and the reference is the controller's start value of ``y_ref`` (a
+binding). OSP libcosim's SSP loader takes that (it needs a ``startElement`` on every
+connection). Otherwise the system has an input connector ``y_ref`` for the tool to drive
+and an output, the plant output, which FMPy takes and libcosim's loader does not.
+
+FMPy's :func:`fmpy.ssp.simulation.simulate_ssp` and libcosim (:func:`mtn_fmu.libcosim.
+simulate_ssp_libcosim`) both step all components in parallel (Jacobi) and so add one
+sample of delay around the loop, unlike :func:`mtn_fmu.cosim.cosimulate`; FMPy does not
+apply parameter bindings: pass them as its ``parameter_set`` argument
+(:func:`fmpy_parameter_set`).
 """
 
 from __future__ import annotations
@@ -15,15 +25,18 @@ import math
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 from xml.dom import minidom
 from xml.etree.ElementTree import Element, SubElement, register_namespace, tostring
 
-__all__ = ["write_ssp"]
+__all__ = ["fmpy_parameter_set", "write_ssp"]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV)):
+#: OSP's annotations (libcosim matches the prefixed names ``osp:Algorithm`` etc. as written)
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP)):
     register_namespace(_prefix, _uri)
 
 ParameterValue = float | int | bool | str
@@ -83,14 +96,25 @@ def write_ssp(
     controller_parameters: Mapping[str, ParameterValue] | None = None,
     plant_parameters: Mapping[str, ParameterValue] | None = None,
     stop_time: float = 10.0,
+    step_size: float | None = None,
+    reference_value: float | None = None,
 ) -> Path:
     """Write the closed loop as an ``.ssp`` file and return its path.
 
     Connections are by variable name, ``{source: target}`` as in
-    :func:`mtn_fmu.cosim.cosimulate`.
+    :func:`mtn_fmu.cosim.cosimulate`. ``step_size`` goes into the ``DefaultExperiment``;
+    ``reference_value`` (a constant reference) closes the system (see the module notes).
     """
     p2c = dict(plant_to_controller or {"y": "y"})
     c2p = dict(controller_to_plant or {"u": "u"})
+    closed = reference_value is not None
+    if closed:
+        x = float(reference_value)  # type: ignore[arg-type]
+        if not math.isfinite(x):
+            raise ValueError(f"reference_value must be finite, got {reference_value!r}")
+        controller_parameters = {reference_input: x, **(controller_parameters or {})}
+    if step_size is not None and not (math.isfinite(step_size) and step_size > 0):
+        raise ValueError(f"step_size must be a finite number > 0, got {step_size!r}")
     controller_fmu, plant_fmu = Path(controller_fmu), Path(plant_fmu)
     for f in (controller_fmu, plant_fmu):
         if not f.is_file():
@@ -99,16 +123,17 @@ def write_ssp(
         _q(SSD, "SystemStructureDescription"), {"version": "1.0", "name": "MTNClosedLoop"}
     )
     system = SubElement(root, _q(SSD, "System"), {"name": "ClosedLoop"})
-    connectors = SubElement(system, _q(SSD, "Connectors"))
-    _connector(connectors, reference_input, "input")
     output = next(iter(p2c))
-    _connector(connectors, output, "output")
+    if not closed:
+        connectors = SubElement(system, _q(SSD, "Connectors"))
+        _connector(connectors, reference_input, "input")
+        _connector(connectors, output, "output")
     elements = SubElement(system, _q(SSD, "Elements"))
     for name, fmu, inputs, outputs, values in (
         (
             "controller",
             controller_fmu,
-            [*p2c.values(), reference_input],
+            [*p2c.values(), *([] if closed else [reference_input])],
             list(c2p),
             controller_parameters or {},
         ),
@@ -139,15 +164,26 @@ def write_ssp(
             attrs["endElement"] = end
         SubElement(connections, _q(SSD, "Connection"), attrs)
 
-    connect(None, reference_input, "controller", reference_input)
+    if not closed:
+        connect(None, reference_input, "controller", reference_input)
     for src, dst in p2c.items():
         connect("plant", src, "controller", dst)
     for src, dst in c2p.items():
         connect("controller", src, "plant", dst)
-    connect("plant", output, None, output)
-    SubElement(
+    if not closed:
+        connect("plant", output, None, output)
+    experiment = SubElement(
         root, _q(SSD, "DefaultExperiment"), {"startTime": "0.0", "stopTime": repr(float(stop_time))}
     )
+    if step_size is not None:
+        annotations = SubElement(experiment, _q(SSD, "Annotations"))
+        annotation = SubElement(
+            annotations, _q(SSC, "Annotation"), {"type": "com.opensimulationplatform"}
+        )
+        algorithm = SubElement(annotation, _q(OSP, "Algorithm"))
+        SubElement(
+            algorithm, _q(OSP, "FixedStepAlgorithm"), {"baseStepSize": repr(float(step_size))}
+        )
     xml = minidom.parseString(tostring(root, encoding="unicode")).toprettyxml(indent="  ")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -156,3 +192,35 @@ def write_ssp(
         z.write(controller_fmu, f"resources/{controller_fmu.name}")
         z.write(plant_fmu, f"resources/{plant_fmu.name}")
     return path
+
+
+def fmpy_parameter_set(path: str | Path) -> Any:
+    """The parameter bindings of an SSP file written by :func:`write_ssp` as the
+    ``parameter_set`` of :func:`fmpy.ssp.simulation.simulate_ssp`, which does not apply
+    bindings itself: an FMPy ``ParameterSet`` of ``<component>.<variable>`` values.
+
+    Raises
+    ------
+    ValueError
+        A String binding: FMPy's SSP master cannot set String variables.
+    """
+    from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
+
+    parameters = []
+    for element in read_ssd(str(path)).system.elements:
+        for binding in element.parameterBindings:
+            for pset in binding.parameterValues:
+                for p in pset.parameters:
+                    if p.type not in ("Real", "Integer", "Boolean"):
+                        raise ValueError(
+                            f"FMPy's SSP master cannot set {element.name}.{p.name} ({p.type})"
+                        )
+                    value = float(p.value) if p.type == "Real" else p.value
+                    if p.type == "Integer":
+                        value = int(p.value)
+                    elif p.type == "Boolean":
+                        value = 1.0 if str(p.value).lower() in ("true", "1") else 0.0
+                    parameters.append(
+                        Parameter(name=f"{element.name}.{p.name}", type=p.type, value=value)
+                    )
+    return ParameterSet(parameters=parameters)

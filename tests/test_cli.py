@@ -193,35 +193,48 @@ def test_cosim_prints_metrics_and_writes_the_files(full_run, built_fmus):
 
 
 def test_written_ssp_is_valid_and_simulates_with_fmpy(full_run):
+    """The unit step at t = 0: a closed system (no system connector, libcosim's loader
+    takes it), the reference the controller's bound start value, the step size in the
+    DefaultExperiment."""
+    import zipfile
+
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import read_ssd
 
+    from mtn_fmu.ssp import fmpy_parameter_set
+
     ssp = full_run[3] / "loop.ssp"
     ssd = read_ssd(str(ssp), validate=True)
-    assert [c.name for c in ssd.system.connectors] == ["y_ref", "y"]
+    assert ssd.system.connectors == []
     assert sorted(e.name for e in ssd.system.elements) == ["controller", "plant"]
-    result = simulate_ssp(str(ssp), stop_time=0.02, step_size=1e-4, input={"y_ref": lambda t: 1.0})
+    xml = zipfile.ZipFile(ssp).read("SystemStructure.ssd").decode()
+    assert '<osp:FixedStepAlgorithm baseStepSize="0.0001"/>' in xml
+    result = simulate_ssp(
+        str(ssp), stop_time=0.02, step_size=1e-4, parameter_set=fmpy_parameter_set(ssp)
+    )
     assert result["time"][-1] == pytest.approx(0.02)
     y = result["plant.y"]
     assert np.all(np.isfinite(y)) and 0.0 < y[-1] < 1.0
-    assert np.all(result["y"] == y)  # the system output is the plant output
     assert np.all(np.isfinite(result["controller.u"])) and result["controller.u"][-1] > 0.0
 
 
 def test_ssp_master_adds_one_sample_of_measurement_delay(full_run):
     """FMPy's SSP master steps both FMUs from the same old values (Jacobi): the loop is the
-    pure-Python loop with ``measurement_delay=1`` in which the system input ``y_ref`` also
-    reaches the controller one step late (it is propagated after the first step), so a
-    step at ``t = h``. Measured: the same to the last bit."""
+    pure-Python loop with ``measurement_delay=1`` (FMPy records after each step, at the
+    step's start time). Measured: the same to the last bit."""
     from fmpy.ssp.simulation import simulate_ssp
 
+    from mtn_fmu.ssp import fmpy_parameter_set
+
     ssp = full_run[3] / "loop.ssp"
-    result = simulate_ssp(str(ssp), stop_time=0.02, step_size=1e-4, input={"y_ref": lambda t: 1.0})
-    late = StepReference(1.0, time=1e-4)
-    delayed = simulate_closed_loop(
-        MTNController(), HydraulicServo(), late, 0.02, measurement_delay=1
+    result = simulate_ssp(
+        str(ssp), stop_time=0.02, step_size=1e-4, parameter_set=fmpy_parameter_set(ssp)
     )
-    sequential = simulate_closed_loop(MTNController(), HydraulicServo(), late, 0.02)
+    step = StepReference(1.0)
+    delayed = simulate_closed_loop(
+        MTNController(), HydraulicServo(), step, 0.02, measurement_delay=1
+    )
+    sequential = simulate_closed_loop(MTNController(), HydraulicServo(), step, 0.02)
     y = result["plant.y"]
     np.testing.assert_array_equal(y, delayed["y"])
     assert np.abs(y - sequential["y"]).max() > 1e-3
@@ -264,6 +277,7 @@ def test_ssp_carries_the_parameter_overrides(built_fmus, tmp_path, capsys):
     assert f"ssp: {ssp}" in capsys.readouterr().out
     assert _bindings(ssp) == {
         "controller": {
+            "y_ref": ("Real", "1.0"),  # the unit step at t = 0, as the start value
             "control.k": ("Real", "2.5"),
             "differentiator.taylor": ("Boolean", "false"),
             "filter.order": ("Integer", "2"),
@@ -275,7 +289,7 @@ def test_ssp_carries_the_parameter_overrides(built_fmus, tmp_path, capsys):
 
 def test_ssp_binding_has_the_fmu_variable_type(built_fmus, tmp_path):
     ssp = _ssp_run(built_fmus, tmp_path, "--set-controller", "control.k=3")
-    assert _bindings(ssp)["controller"] == {"control.k": ("Real", "3.0")}
+    assert _bindings(ssp)["controller"] == {"y_ref": ("Real", "1.0"), "control.k": ("Real", "3.0")}
 
 
 # --------------------------------------------------------------------------------------

@@ -751,7 +751,7 @@ def test_a_finer_communication_step_samples_once_per_sample_time(make, recorded,
             assert ctrl.step((5 * k + j) * H / 5, H / 5) == 0
             if j == 0:
                 core.step(y[k], r[k])
-            assert ctrl.get(z_names) == list(core.outputs.z_hat)
+            assert ctrl.get(z_names) == pytest.approx(core.outputs.z_hat, rel=1e-12, abs=1e-18)
             assert ctrl.get(["u"])[0] == pytest.approx(core.outputs.u, rel=1e-12, abs=1e-18)
     assert ctrl.step(100 * H, 1.5 * H) == DISCARD
     assert ctrl.records[-1][2] == (

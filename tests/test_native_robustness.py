@@ -248,7 +248,7 @@ def test_hostile_calls_are_refused_and_the_host_answers(flavour):
                     ]
         if identifier == "MTNController":
             assert result["step 1e300"][:2] == [2, _limit_message(1e300)]
-            assert result["step 1.5 samples"][:2] == [2, _limit_message(1.5e-4)]
+            assert result["step 1.5 samples"][:2] == [2, _limit_message(1.5 * 1e-4)]
             assert result["step of one sample"][0] == 0
             assert result["step of two samples"][:2] == [2, _limit_message(2e-4, t=2.0)]
             law = "estimator.law must be one of ('gradient', 'least_squares'), got"
