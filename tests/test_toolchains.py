@@ -331,3 +331,118 @@ def test_the_guides_count_the_parameters_of_the_model_description(built_fmus):
         fixed = re.findall(r"(\d+) (?:are `fixed`|fixed ones)", text)
         assert {int(c) for c in fixed} <= {len(params) - tunable}, (name, fixed)
         assert f"{len(params)} for `n = 3`" in text
+
+
+# -- 3. SSP --------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ssp_run(native_fmus, tmp_path_factory):
+    """``mtn-fmu cosim --ssp`` run with no ``--controller``/``--plant`` in a folder whose
+    ``dist/`` holds the Python and the native FMUs: ``(ssp file, stdout)``."""
+    import contextlib
+    import io
+    import os
+    import shutil
+
+    from controller_fmu.build import build_all
+    from mtn_fmu.cli import main
+
+    folder = tmp_path_factory.mktemp("ssp")
+    dist = folder / "dist"
+    build_all(dist)
+    for key in (("MTNController", 2), ("HydraulicServo", 2)):
+        shutil.copy(native_fmus[key], dist)
+    out = io.StringIO()
+    here = os.getcwd()
+    os.chdir(folder)
+    try:
+        with contextlib.redirect_stdout(out):
+            code = main(
+                ["cosim", "--stop-time", "0.05", "--csv", "", "--plot", "", "--ssp", "loop.ssp"]
+            )
+    finally:
+        os.chdir(here)
+    assert code == 0
+    return folder / "loop.ssp", out.getvalue()
+
+
+@pytest.fixture(scope="module")
+def delayed_cosim(native_fmus):
+    """``cosimulate`` of the native FMUs with the one sample of delay a Jacobi master adds."""
+    from mtn_fmu import StepReference
+    from mtn_fmu.cosim import cosimulate
+
+    return cosimulate(
+        native_fmus[("MTNController", 2)],
+        native_fmus[("HydraulicServo", 2)],
+        StepReference(1.0),
+        0.05,
+        H,
+        measurement_delay=1,
+        record_controller=("u",),
+    ).data
+
+
+def test_cosim_ssp_packs_the_native_fmus_that_ran_with_the_step_size(ssp_run):
+    import zipfile
+
+    ssp, stdout = ssp_run
+    names = sorted(zipfile.ZipFile(ssp).namelist())
+    assert names == [
+        "SystemStructure.ssd",
+        "resources/HydraulicServo-native-fmi2.fmu",
+        "resources/MTNController-native-fmi2.fmu",
+    ]
+    xml = zipfile.ZipFile(ssp).read("SystemStructure.ssd").decode()
+    assert '<osp:FixedStepAlgorithm baseStepSize="0.0001"/>' in xml
+    assert "startElement" in xml and 'stopTime="0.05"' in xml
+    assert stdout.startswith("RMSE ")
+
+
+def test_the_ssp_runs_in_fmpy_with_cosimulates_figures_one_sample_late(ssp_run, delayed_cosim):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    from mtn_fmu.ssp import fmpy_parameter_set
+
+    ssp, _ = ssp_run
+    result = simulate_ssp(
+        str(ssp), stop_time=0.05, step_size=H, parameter_set=fmpy_parameter_set(ssp)
+    )
+    # FMPy records after each step at the step's start time: row k is cosimulate's row k
+    # with the delay (measured: the same to the last bit); its time, accumulated by
+    # ``t += h``, may end one step short of the stop time
+    n = len(result)
+    assert n >= len(delayed_cosim) - 1
+    np.testing.assert_allclose(result["plant.y"], delayed_cosim["y"][:n], rtol=0, atol=1e-12)
+
+
+def test_the_ssp_runs_in_libcosims_ssp_loader_one_sample_late(ssp_run, delayed_cosim):
+    """libcosim's own SSP loader (the step from the file): row k + 1 is cosimulate's row
+    k with the delay (libcosim observes at the end of a step)."""
+    from mtn_fmu.libcosim import simulate_ssp_libcosim
+
+    ssp, _ = ssp_run
+    result = simulate_ssp_libcosim(ssp, 0.05)
+    assert len(result) == len(delayed_cosim)
+    np.testing.assert_allclose(result["plant.y"][1:], delayed_cosim["y"][:-1], atol=1e-12)
+    # and the delay is real: without it the loop differs by far more
+    assert np.abs(result["plant.y"] - delayed_cosim["y"]).max() > 1e-3
+
+
+def test_libcosims_loader_refuses_an_open_system_with_a_clear_error(native_fmus, tmp_path):
+    """A time-varying reference keeps the system input ``y_ref`` (for FMPy's ``input``),
+    which libcosim's loader cannot take: a load error, not a crash."""
+    from mtn_fmu.cosim import FmuLoadError
+    from mtn_fmu.libcosim import simulate_ssp_libcosim
+    from mtn_fmu.ssp import write_ssp
+
+    ssp = write_ssp(
+        tmp_path / "open.ssp",
+        native_fmus[("MTNController", 2)],
+        native_fmus[("HydraulicServo", 2)],
+        stop_time=0.01,
+        step_size=H,
+    )
+    with pytest.raises(FmuLoadError, match=r"libcosim cannot load open\.ssp"):
+        simulate_ssp_libcosim(ssp, 0.01)
