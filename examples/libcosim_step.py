@@ -163,7 +163,14 @@ def load_ssp(folder: Path, controller: Path, plant: Path) -> str:
 
     from mtn_fmu.ssp import write_ssp
 
-    archive = write_ssp(folder / "loop.ssp", controller, plant)
+    archive = write_ssp(
+        folder / "loop.ssp",
+        controller,
+        plant,
+        stop_time=SCENARIO.stop_time,
+        step_size=SCENARIO.step_size,
+        reference_value=1.0,  # the unit step at t = 0: a closed system
+    )
     unpacked = folder / "loop"
     with zipfile.ZipFile(archive) as z:
         z.extractall(unpacked)
