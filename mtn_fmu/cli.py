@@ -29,6 +29,9 @@ from pathlib import Path
 from mtn_fmu.reference import Reference, SineReference, StepReference, TableReference
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+#: ``mtn-fmu sweep`` stopped by ``--max-runs`` with runs to go (none failed so far): a
+#: script must not take a partial study for a finished one
+EXIT_INCOMPLETE = 3
 
 
 class UsageError(ValueError):
@@ -358,9 +361,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     print(result.headline())
     print(f"table: {result.table_path}; summary: {result.output_dir / 'summary.md'}")
+    if result.failed or result.violated:
+        return EXIT_FAILED
     if not result.complete:
-        print("run the same command again to resume", file=sys.stderr)
-    return EXIT_FAILED if result.failed or result.violated else EXIT_OK
+        print(
+            f"mtn-fmu sweep: incomplete, {result.total - result.done} run(s) to go (exit "
+            f"{EXIT_INCOMPLETE}); run the same command again to resume",
+            file=sys.stderr,
+        )
+        return EXIT_INCOMPLETE
+    return EXIT_OK
 
 
 def _parameters_file(path: Path | None, structure):
@@ -655,7 +665,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the parameter grid or Monte Carlo study of a scenario file",
         description="Run the [sweep] of a scenario file in worker processes or on a Dask "
         "cluster; results.csv, summary.md and plots in --output-dir; rerun to resume. "
-        "Exit 0 all runs ok, 1 a run failed or broke a threshold, 2 unusable input.",
+        "Exit 0 all runs ok, 1 a run failed or broke a threshold, 2 unusable input, 3 "
+        "incomplete (--max-runs stopped it with runs to go, none failed).",
     )
     w.add_argument("scenario", help="scenario file with a [sweep] table")
     w.add_argument("--output-dir", type=Path, default=None, help="default out/sweep/NAME")

@@ -158,9 +158,10 @@ def test_dask_local_cluster_gives_the_serial_table(study, serial_table, tmp_path
 
 def test_interrupted_sweep_resumes_to_the_same_table(study, serial_table, tmp_path, capsys):
     args = ["sweep", str(study), "--output-dir", str(tmp_path), "--no-progress"]
-    assert main([*args, "--workers", "2", "--max-runs", "3"]) == 0
+    assert main([*args, "--workers", "2", "--max-runs", "3"]) == 3  # incomplete: not 0
     out = capsys.readouterr()
-    assert "3 of 8 runs done, incomplete" in out.out and "resume" in out.err
+    assert "3 of 8 runs done, incomplete" in out.out
+    assert "incomplete, 5 run(s) to go (exit 3); run the same command again" in out.err
     assert len(_rows((tmp_path / "results.csv").read_bytes())) == 3
     # a run cut short while its line was being written is redone, not misread
     with (tmp_path / "runs.jsonl").open("a") as f:
