@@ -446,3 +446,88 @@ def test_libcosims_loader_refuses_an_open_system_with_a_clear_error(native_fmus,
     )
     with pytest.raises(FmuLoadError, match=r"libcosim cannot load open\.ssp"):
         simulate_ssp_libcosim(ssp, 0.01)
+
+
+# -- 5. the guides' quick commands, run ---------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _guide(name: str) -> str:
+    return " ".join((ROOT / name).read_text().split())
+
+
+def _run(command: list[str], cwd: Path):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    exe = {"mtn-fmu": [sys.executable, "-m", "mtn_fmu.cli"], "python": [sys.executable]}
+    return subprocess.run(
+        [*exe[command[0]], *command[1:]],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+@pytest.mark.parametrize(
+    ("guide", "command", "made"),
+    [
+        (
+            "controller_fmu/native/README.md",
+            "python -m controller_fmu.native.build --output-dir dist",
+            [
+                "MTNController-native-fmi2.fmu",
+                "MTNController-native-fmi3.fmu",
+                "HydraulicServo-native-fmi2.fmu",
+                "HydraulicServo-native-fmi3.fmu",
+            ],
+        ),
+        (
+            "controller_fmu/native/README.md",
+            "python -m controller_fmu.native.build -n 2 -t 4 --fmi-version 3",
+            ["MTNController-native-fmi3.fmu", "HydraulicServo-native-fmi3.fmu"],
+        ),
+    ],
+    ids=["native-build", "native-build-other-structure"],
+)
+def test_the_native_guides_build_commands_run(tmp_path, guide, command, made):
+    """As the guide shows them (the text is checked to be there), in an empty folder; the
+    FMUs they make pass ``fmpy validate`` with their dependencies declared."""
+    assert command in _guide(guide)
+    run = _run(command.split(), tmp_path)
+    assert run.returncode == 0, run.stderr
+    # which platforms it built, on stderr (win64 too where MinGW-w64 is installed)
+    assert run.stderr.startswith("native binaries for linux64"), run.stderr
+    for name in made:  # into dist/, the default folder too
+        path = tmp_path / "dist" / name
+        assert f"dist/{name}" in run.stdout
+        assert validate_fmu(str(path)) == [], name
+
+
+def test_mtn_fmu_docs_writes_the_committed_variable_tables(tmp_path):
+    """``mtn-fmu docs`` (native README): the committed ``docs/fmu-variables.md`` is its
+    output, byte for byte."""
+    assert "`mtn-fmu docs`" in (ROOT / "controller_fmu/native/README.md").read_text()
+    out = tmp_path / "vars.md"
+    run = _run(["mtn-fmu", "docs", "--output", str(out)], tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert out.read_bytes() == (ROOT / "docs/fmu-variables.md").read_bytes()
+
+
+def test_fmpy_validate_of_the_guide_passes_on_every_fmu(built_fmus, native_fmus):
+    """``fmpy validate`` (docs/toolchains.md), the command line FMPy installs."""
+    import shutil
+    import subprocess
+
+    assert "`fmpy validate`" in _guide("docs/toolchains.md")
+    fmpy = shutil.which("fmpy")
+    if fmpy is None:
+        pytest.skip("FMPy's command line is not on PATH")
+    for path in _all_fmus(built_fmus, native_fmus).values():
+        run = subprocess.run([fmpy, "validate", str(path)], capture_output=True, text=True)
+        assert run.returncode == 0 and "No problems found." in run.stdout, path.name
