@@ -82,7 +82,7 @@ def _controller_paths(built_fmus, native_fmus) -> list[Path]:
     ]
 
 
-def _open(path: Path, tmp_path: Path):
+def _open(path: Path, tmp_path: Path, start: float = 0.0):
     from fmpy import extract
 
     md = read_model_description(str(path))
@@ -96,9 +96,9 @@ def _open(path: Path, tmp_path: Path):
     )
     fmu.instantiate()
     if cls is FMU3Slave:
-        fmu.enterInitializationMode(startTime=0.0)
+        fmu.enterInitializationMode(startTime=start)
     else:
-        fmu.setupExperiment(startTime=0.0)
+        fmu.setupExperiment(startTime=start)
         fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     refs = {v.name: v.valueReference for v in md.modelVariables}
@@ -227,6 +227,31 @@ def test_an_irregular_step_samples_at_the_point_at_or_before_each_instant(
     # each sample at the point at or just before its instant, less than a step before
     for j, t in enumerate(sampled):
         assert j * H - 0.8 * H < t <= j * H + 1e-12
+
+
+@pytest.mark.parametrize("which", [0, 1, 2], ids=["python", "native-fmi2", "native-fmi3"])
+def test_the_sample_instants_count_from_the_start_time(built_fmus, native_fmus, tmp_path, which):
+    """Start time 0.123 s, steps of h / 4: a sample at 0.123 + j h, i.e. at every fourth
+    communication point from the start, whatever the absolute time."""
+    from mtn_fmu import MTNController
+
+    path = _controller_paths(built_fmus, native_fmus)[which]
+    start = 0.123
+    fmu, refs, _, fmi3 = _open(path, tmp_path, start)
+    core = MTNController()
+    try:
+        for k in range(24):
+            y = 0.001 * k
+            _set(fmu, fmi3, [refs["y"], refs["y_ref"]], [y, 1.0])
+            fmu.doStep(start + k * H / 4, H / 4)
+            if k % 4 == 0:
+                core.step(y, 1.0)
+            u = _get(fmu, fmi3, [refs["u"]])[0]
+            assert u == pytest.approx(core.outputs.u, rel=1e-12, abs=1e-18), k
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+    assert core.samples == 6
 
 
 def test_the_fmus_refuse_a_coarse_first_step_alike(built_fmus, native_fmus):
