@@ -356,6 +356,16 @@ def test_the_guides_count_the_parameters_of_the_model_description(built_fmus):
         fixed = re.findall(r"(\d+) (?:are `fixed`|fixed ones)", text)
         assert {int(c) for c in fixed} <= {len(params) - tunable}, (name, fixed)
         assert f"{len(params)} for `n = 3`" in text
+    strings = [v for v in params if v.type == "String"]
+    words = {5: "five", 7: "Seven"}
+    tunable_strings = sum(v.variability == "tunable" for v in strings)
+    text = _guide("docs/toolchains.md")
+    assert (
+        f"{words[len(strings)]} parameters are String choices ({words[tunable_strings]} tunable"
+        in text
+    )
+    for v in strings:
+        assert f"`{v.name}`" in text
 
 
 # -- 3. SSP --------------------------------------------------------------------------------------
