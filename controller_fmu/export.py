@@ -144,7 +144,7 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
         "CoSimulation",
         {
             "modelIdentifier": spec.model_identifier,
-            "needsExecutionTool": "true",  # a Python interpreter with numpy and scipy
+            "needsExecutionTool": "true",  # a host that is a Python process (docs/toolchains.md)
             "canHandleVariableCommunicationStepSize": "true",
             "canInterpolateInputs": "false",
             "canBeInstantiatedOnlyOncePerProcess": "false",
