@@ -566,3 +566,43 @@ def test_fmpy_validate_of_the_guide_passes_on_every_fmu(built_fmus, native_fmus)
     for path in _all_fmus(built_fmus, native_fmus).values():
         run = subprocess.run([fmpy, "validate", str(path)], capture_output=True, text=True)
         assert run.returncode == 0 and "No problems found." in run.stdout, path.name
+
+
+def test_the_python_fmus_binaries_need_what_the_guide_says(built_fmus, tmp_path):
+    """docs/toolchains.md: the Linux library leaves its ``Py*`` symbols to the host (the
+    count the guide gives), the win64 DLL imports the Visual C++ runtime and the UCRT DLLs
+    the guide names."""
+    import re
+    import shutil
+    import subprocess
+    import zipfile
+
+    text = _guide("docs/toolchains.md")
+    with zipfile.ZipFile(built_fmus[0]) as z:
+        z.extractall(tmp_path)
+    nm = shutil.which("nm")
+    if nm is not None:
+        out = subprocess.run(
+            [nm, "-D", "--undefined-only", str(tmp_path / "binaries/linux64/MTNController.so")],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        count = sum(1 for line in out.splitlines() if line.split()[-1].startswith("Py"))
+        (stated,) = re.findall(r"leaves its (\d+) `Py\*` symbols unresolved", text)
+        assert count == int(stated) > 0
+    objdump = shutil.which("x86_64-w64-mingw32-objdump")
+    if objdump is None:
+        pytest.skip("x86_64-w64-mingw32-objdump is not installed")
+    out = subprocess.run(
+        [objdump, "-p", str(tmp_path / "binaries/win64/MTNController.dll")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    dlls = re.findall(r"DLL Name: (\S+)", out)
+    for name in ("python3.dll", "MSVCP140.dll", "VCRUNTIME140.dll", "VCRUNTIME140_1.dll"):
+        assert name in dlls and f"`{name}`" in text
+    ucrt = [d for d in dlls if d.startswith("api-ms-win-crt-")]
+    words = ("no", "one", "two", "three", "four", "five", "six", "seven", "eight")
+    assert f"{words[len(ucrt)]} `api-ms-win-crt-*.dll`" in text
