@@ -606,3 +606,15 @@ def test_the_python_fmus_binaries_need_what_the_guide_says(built_fmus, tmp_path)
     ucrt = [d for d in dlls if d.startswith("api-ms-win-crt-")]
     words = ("no", "one", "two", "three", "four", "five", "six", "seven", "eight")
     assert f"{words[len(ucrt)]} `api-ms-win-crt-*.dll`" in text
+
+
+def test_the_scenarios_guides_regress_command_runs(tmp_path):
+    """``mtn-fmu regress scenarios/ci`` (scenarios/README.md), as written, from the
+    repository root: every CI scenario passes, the reports are written."""
+    assert "mtn-fmu regress scenarios/ci" in (ROOT / "scenarios/README.md").read_text()
+    report = tmp_path / "regress"
+    command = ["mtn-fmu", "regress", "scenarios/ci", "--report-dir", str(report)]
+    run = _run([*command, "--build-dir", str(tmp_path / "build")], ROOT)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "4 passed, 0 failed, 0 errors" in run.stdout
+    assert (report / "summary.md").is_file() and (report / "junit.xml").is_file()
