@@ -618,3 +618,22 @@ def test_the_scenarios_guides_regress_command_runs(tmp_path):
     assert run.returncode == 0, run.stdout + run.stderr
     assert "4 passed, 0 failed, 0 errors" in run.stdout
     assert (report / "summary.md").is_file() and (report / "junit.xml").is_file()
+
+
+def test_the_finite_stand_in_for_the_unbounded_limits_changes_nothing():
+    """docs/toolchains.md: a wrapper that cannot take ``INF`` may set ``1e300`` /
+    ``-1e300`` for ``control.u_min``, ``control.u_max`` and ``estimator.inv_b_max``:
+    measured, the unit step is bit for bit the same."""
+    from mtn_fmu import MTNController, MTNParameters, StepReference, simulate_closed_loop
+    from plant_models import HydraulicServo
+
+    assert "`1e300` / `-1e300`" in _guide("docs/toolchains.md")
+    finite = MTNParameters().replace(
+        {"control.u_min": -1e300, "control.u_max": 1e300, "estimator.inv_b_max": 1e300}
+    )
+    runs = [
+        simulate_closed_loop(MTNController(params=p), HydraulicServo(), StepReference(1.0), 1.0)
+        for p in (MTNParameters(), finite)
+    ]
+    for name in runs[0].data.dtype.names:
+        assert np.array_equal(runs[0].data[name], runs[1].data[name]), name
