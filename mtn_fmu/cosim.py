@@ -257,6 +257,25 @@ def _default_step(fmu: _Fmu) -> float | None:
     return None if ex is None or ex.stepSize is None else float(ex.stepSize)
 
 
+def _check_sample_time(ctrl: _Fmu, h: float, values: Mapping[str, ParameterValue]) -> None:
+    """Refuse at set-up, before ``t = 0``, a communication step the controller FMU would
+    refuse at its first ``doStep`` (longer than its ``sample_time``)."""
+    from controller_fmu.variables import coarse_step_message
+
+    start = next(
+        (v.start for v in ctrl.description.modelVariables if v.name == "sample_time"), None
+    )
+    try:
+        sample_time = float(values.get("sample_time", start))  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return  # not this project's controller
+    if not 0 < sample_time < math.inf:
+        return  # a value the controller's initialisation refuses, naming it
+    message = coarse_step_message(h, sample_time)
+    if message:
+        raise ValueError(message)
+
+
 def cosimulate(
     controller_fmu: str | Path,
     plant_fmu: str | Path,
@@ -348,6 +367,7 @@ def cosimulate(
         steps = round(span / h)
         if abs(steps * h - span) > 1e-9 * span:
             raise ValueError(f"stop_time - start_time = {span} is not a multiple of {h}")
+        _check_sample_time(ctrl, h, controller_parameters or {})
         if not (math.isfinite(drive_scale) and drive_scale != 0):
             raise ValueError(f"drive_scale must be a finite number other than 0, got {drive_scale}")
 

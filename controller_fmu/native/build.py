@@ -57,7 +57,7 @@ from controller_fmu.export import (
     model_description_xml,
     pretty_xml,
 )
-from controller_fmu.variables import MAX_SAMPLES_PER_STEP, controller_spec
+from controller_fmu.variables import SAMPLE_TOLERANCE, controller_spec
 from mtn_fmu.parameters import ControllerStructure, MTNParameters
 
 __all__ = [
@@ -407,7 +407,7 @@ class NativeModel:
     directory : str
         Subfolder of :data:`SOURCE_DIR` with ``model.c`` and ``model.h``.
     constants : mapping
-        ``#define``s of the generated header (integers, or strings as C literals).
+        ``#define``s of the generated header (integers, floats, or strings as C literals).
     families : tuple of str
         Vector variables (``name[1]``, ``name[2]``, ..) the C model addresses as
         ``VR_<NAME>_FIRST + i``; each gets ``_FIRST`` and ``_COUNT`` (0 when absent).
@@ -415,7 +415,7 @@ class NativeModel:
 
     spec: FmuSpec
     directory: str
-    constants: Mapping[str, int | str]
+    constants: Mapping[str, int | float | str]
     families: tuple[str, ...]
 
     @property
@@ -450,7 +450,7 @@ def controller_model(
             "MTN_APPROXIMATOR": structure.approximator,
             "MTN_CENTRES": structure.centres,
             "MTN_HIDDEN": structure.hidden,
-            "MTN_MAX_SAMPLES_PER_STEP": MAX_SAMPLES_PER_STEP,
+            "MTN_SAMPLE_TOLERANCE": SAMPLE_TOLERANCE,
         },
         families=(
             "y_ref_der",
@@ -566,7 +566,14 @@ def variables_header(model: NativeModel, token: str) -> str:
         f"#define INSTANTIATION_TOKEN {_c_string(token)}",
     ]
     for key, value in model.constants.items():
-        lines.append(f"#define {key} {_c_string(value) if isinstance(value, str) else int(value)}")
+        text = (
+            _c_string(value)
+            if isinstance(value, str)
+            else _c_real(value)
+            if isinstance(value, float)
+            else str(int(value))
+        )
+        lines.append(f"#define {key} {text}")
     lines += ["", f"#define N_VARIABLES {len(table)}", "", "enum {"]
     lines += [f"    {name} = {vr}," for vr, name in enumerate(names)]
     lines += ["};", ""]
@@ -692,8 +699,13 @@ def model_description_fmi3(model: NativeModel, token: str) -> str:
             SubElement(node, "Start", {"value": str(var.start)})
     structure = SubElement(root, "ModelStructure")
     outputs = [vr for vr, v in enumerate(table) if v.causality == "output"]
+    refs = {v.name: vr for vr, v in enumerate(table)}
     for vr in outputs:
-        SubElement(structure, "Output", {"valueReference": str(vr)})
+        attrs = {"valueReference": str(vr)}
+        deps = table[vr].dependencies
+        if deps is not None:
+            attrs["dependencies"] = " ".join(str(refs[name]) for name in deps)
+        SubElement(structure, "Output", attrs)
     for vr in outputs:
         if table[vr].initial == "calculated":
             SubElement(structure, "InitialUnknown", {"valueReference": str(vr), "dependencies": ""})

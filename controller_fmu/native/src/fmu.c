@@ -328,6 +328,7 @@ FmuStatus fmu_do_step(FmuInstance *fmu, const char *function, double t, double h
     }
     if (!allowed(fmu, function, FMU_MODE_STEP)) return FMU_ERROR;
     reason[0] = '\0';
+    fmu->step_discarded = 1; /* until the step is taken */
     if (fmu->data.retune_pending) {
         status = model_retune(&fmu->data.model, &fmu->data.values, reason, sizeof(reason));
         if (status > FMU_WARNING) { /* the model keeps its old parameters */
@@ -342,13 +343,16 @@ FmuStatus fmu_do_step(FmuInstance *fmu, const char *function, double t, double h
         fmu_log(fmu, FMU_ERROR, "%s: the communication point and step must be finite", function);
         return FMU_ERROR;
     }
-    status = model_do_step(&fmu->data.model, &fmu->data.values, t, h, reason, sizeof(reason));
+    /* the model sees the time from the start: the controller's sample instants are k h */
+    status = model_do_step(&fmu->data.model, &fmu->data.values, t - fmu->data.start_time, h,
+                           reason, sizeof(reason));
     if (status > FMU_WARNING) {
         fmu_repr(t, text, sizeof(text));
         fmu_log(fmu, status, "step at t=%s refused: %s", text, reason);
         return status;
     }
     fmu->data.time = t + h; /* the end of this interval: never accumulated */
+    fmu->step_discarded = 0;
     return FMU_OK;
 }
 
