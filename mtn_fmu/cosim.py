@@ -1,10 +1,15 @@
-"""Co-simulation of the controller FMU with any FMI 2.0 co-simulation plant FMU, driven by FMPy.
+"""Co-simulation of the controller FMU with any co-simulation plant FMU (FMI 2.0 or 3.0),
+driven by FMPy.
 
 The master steps at fixed communication points ``t_k = t_0 + k H`` (from the step counter)
 in Gauss-Seidel order: the plant's outputs at ``t_k`` go to the controller, the controller
 steps over ``[t_k, t_{k+1})`` and its output goes to the plant, which then steps over the
 same interval. That is the order of :func:`mtn_fmu.simulate_closed_loop`, so the two agree
 exactly when the FMUs run the same code.
+
+The loop runs in Python (over the FMUs' FMI functions), or, when both FMUs have native
+binaries (not PythonFMU's runtime), in C (:mod:`mtn_fmu.native_loop`), with the same
+numbers bit for bit; ``loop="auto"`` (the default) picks the C loop where it can.
 
 This module is the only part of ``mtn_fmu`` that touches FMI; it imports FMPy.
 """
@@ -55,6 +60,7 @@ class CosimulationResult(SignalResult):
     ``output_column`` is the first plant-to-controller signal."""
 
     log: tuple[str, ...] = ()
+    loop: str = "python"
 
     def write_csv(self, path: str | Path) -> Path:
         """Write the result with FMPy's ``write_csv``."""
@@ -101,6 +107,12 @@ class _Fmu:
     instance: Any
     refs: dict[str, tuple[int, str]]  # name -> (valueReference, type)
     unzipped: Path
+    python: bool = False  # PythonFMU's runtime
+
+    @property
+    def version(self) -> int:
+        """The FMI version, 2 or 3."""
+        return 2 if self.description.fmiVersion == "2.0" else 3
 
 
 def _load(path: Path, name: str, log: list[str], debug: bool) -> _Fmu:
@@ -113,16 +125,14 @@ def _load(path: Path, name: str, log: list[str], debug: bool) -> _Fmu:
         md = read_model_description(str(path), validate=True)
     except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:
         raise FmuLoadError(f"{path} is not a valid FMU: {exc}") from exc
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
-        raise FmuLoadError(f"{path} is not an FMI 2.0 co-simulation FMU")
+    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+        raise FmuLoadError(f"{path} is not an FMI 2.0 or 3.0 co-simulation FMU")
     unzipped = Path(extract(str(path)))
     try:
         # PythonFMU's runtime dereferences resources/slavemodule.txt without checking it:
         # a PythonFMU FMU without it would crash the host process, so check first
-        if (
-            _is_pythonfmu(unzipped, md)
-            and not (unzipped / "resources" / "slavemodule.txt").is_file()
-        ):
+        python = _is_pythonfmu(unzipped, md)
+        if python and not (unzipped / "resources" / "slavemodule.txt").is_file():
             raise FmuLoadError(f"{path} is a Python FMU without resources/slavemodule.txt")
         fmu = _instantiate(md, unzipped, name, log)
     except Exception:
@@ -137,7 +147,7 @@ def _load(path: Path, name: str, log: list[str], debug: bool) -> _Fmu:
         except Exception:  # an FMU may refuse categories; its default logging stays on
             pass
     refs = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
-    return _Fmu(path, md, fmu, refs, unzipped)
+    return _Fmu(path, md, fmu, refs, unzipped, python)
 
 
 def _is_pythonfmu(unzipped: Path, md: Any) -> bool:
@@ -154,7 +164,12 @@ def _is_pythonfmu(unzipped: Path, md: Any) -> bool:
 ALWAYS_LOGGED = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")
 
 
+_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
 def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
+    if md.fmiVersion == "3.0":
+        return _instantiate3(md, unzipped, name, log)
     from fmpy.fmi1 import calloc, free
     from fmpy.fmi2 import (
         FMU2Slave,
@@ -165,7 +180,7 @@ def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
     )
 
     def on_message(component, instance_name, status, category, message):
-        label = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")[status]
+        label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
         log.append(f"[{label}] {instance_name.decode()}: {message.decode(errors='replace')}")
 
     callbacks = fmi2CallbackFunctions()
@@ -183,6 +198,29 @@ def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
     except Exception as exc:  # no binary for this platform, or fmi2Instantiate failed
         raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
     fmu._mtn_callbacks = callbacks  # keep the ctypes callback alive with the instance
+    return fmu
+
+
+def _instantiate3(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
+    """An FMI 3.0 co-simulation instance (no event mode, no early return); its messages
+    go to ``log`` as the FMI 2.0 ones do (FMI 3.0's logger has no instance name)."""
+    from fmpy.fmi3 import FMU3Slave
+
+    def on_message(environment, status, category, message):
+        label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
+        text = message.decode(errors="replace") if message else ""
+        log.append(f"[{label}] {name}: {text}")
+
+    try:
+        fmu = FMU3Slave(
+            guid=md.guid,
+            unzipDirectory=str(unzipped),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        fmu.instantiate(loggingOn=True, logMessage=on_message)
+    except Exception as exc:  # no binary for this platform, or fmi3Instantiate failed
+        raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
     return fmu
 
 
@@ -205,9 +243,9 @@ def _set_parameters(fmu: _Fmu, values: Mapping[str, ParameterValue]) -> None:
     for name, value in values.items():
         vr, kind = fmu.refs[name]
         try:
-            if kind == "Real":
+            if kind in _FLOAT_TYPES:
                 number = float(value)
-            elif kind in ("Integer", "Enumeration"):
+            elif kind in _INTEGER_TYPES:
                 if isinstance(value, float) and not value.is_integer():
                     raise ValueError(value)
                 number = int(value)
@@ -217,7 +255,10 @@ def _set_parameters(fmu: _Fmu, values: Mapping[str, ParameterValue]) -> None:
             raise FmuLoadError(
                 f"{fmu.path.name}: {name} is of type {kind}, {value!r} is not a {kind} value"
             ) from None
-        if kind == "Real":
+        if fmu.version == 3 and kind != "Boolean" and kind != "String":
+            setter = "setInt64" if kind == "Enumeration" else f"set{kind}"
+            getattr(inst, setter)([vr], [number])
+        elif kind == "Real":
             inst.setReal([vr], [number])
         elif kind in ("Integer", "Enumeration"):
             inst.setInteger([vr], [number])
@@ -227,21 +268,32 @@ def _set_parameters(fmu: _Fmu, values: Mapping[str, ParameterValue]) -> None:
             inst.setString([vr], [str(value)])
 
 
+#: FMI 2.0 and 3.0 types set as a float, as an integer.
+_FLOAT_TYPES = ("Real", "Float64", "Float32")
+_INTEGER_TYPES = (
+    "Integer",
+    "Enumeration",
+    *(f"{u}Int{bits}" for u in ("", "U") for bits in (8, 16, 32, 64)),
+)
+
+
 class _RealPort:
-    """Preallocated ctypes buffers for one ``fmi2GetReal``/``fmi2SetReal`` of fixed refs."""
+    """Preallocated ctypes buffers for one ``fmi2GetReal``/``fmi2SetReal`` (FMI 3.0:
+    ``fmi3GetFloat64``/``fmi3SetFloat64``) of fixed refs."""
 
     def __init__(self, fmu: _Fmu, names: Sequence[str]) -> None:
         from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 
+        real = "Real" if fmu.version == 2 else "Float64"
         for n in names:
-            if fmu.refs[n][1] != "Real":
-                raise FmuLoadError(f"{fmu.path.name}: {n!r} is not a Real variable")
+            if fmu.refs[n][1] != real:
+                raise FmuLoadError(f"{fmu.path.name}: {n!r} is not a {real} variable")
         self.n = len(names)
         self.vrs = (fmi2ValueReference * self.n)(*(fmu.refs[n][0] for n in names))
         self.values = (fmi2Real * self.n)()
         self.component = fmu.instance.component
-        self.get_fn = fmu.instance.fmi2GetReal
-        self.set_fn = fmu.instance.fmi2SetReal
+        self.get_fn = getattr(fmu.instance.dll, f"fmi{fmu.version}Get{real}")
+        self.set_fn = getattr(fmu.instance.dll, f"fmi{fmu.version}Set{real}")
 
     def get(self) -> ctypes.Array:
         self.get_fn(self.component, self.vrs, self.n, self.values)
@@ -277,8 +329,9 @@ def cosimulate(
     measurement_delay: int = 0,
     quantization: float = 0.0,
     drive_scale: float = 1.0,
+    loop: str = "auto",
 ) -> CosimulationResult:
-    """Co-simulate the controller FMU with a plant FMU, both FMI 2.0 co-simulation.
+    """Co-simulate the controller FMU with a plant FMU, FMI 2.0 or 3.0 co-simulation each.
 
     Parameters
     ----------
@@ -312,6 +365,11 @@ def cosimulate(
         Multiplies what the controller drives into the plant (1: as it is): a plant whose
         input gain is ``drive_scale`` times the one the controller was designed for. The
         recorded controller outputs are the controller's own.
+    loop : {"auto", "python", "native"}
+        Where the communication loop runs: ``"native"`` in C (:mod:`mtn_fmu.native_loop`;
+        both FMUs need native binaries, not PythonFMU's runtime, and a C compiler for the
+        first use), ``"python"`` in Python, ``"auto"`` native where it can. Both give
+        the same numbers bit for bit; the result's ``loop`` says which ran.
 
     Returns
     -------
@@ -325,7 +383,11 @@ def cosimulate(
     CosimulationError
         An FMU returned an error or discard status; the FMU log and the partial result
         are attached.
+    mtn_fmu.native_loop.LoopUnavailableError
+        ``loop="native"`` where the native loop cannot run.
     """
+    if loop not in LOOPS:
+        raise ValueError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
     p2c = dict(plant_to_controller or {"y": "y"})
     c2p = dict(controller_to_plant or {"u": "u"})
     log: list[str] = []
@@ -351,9 +413,13 @@ def cosimulate(
         if not (math.isfinite(drive_scale) and drive_scale != 0):
             raise ValueError(f"drive_scale must be a finite number other than 0, got {drive_scale}")
 
+        native = _choose_loop(loop, ctrl, plant)
         for fmu, values in ((ctrl, controller_parameters or {}), (plant, plant_parameters or {})):
-            fmu.instance.setupExperiment(startTime=start_time, stopTime=stop_time)
-            fmu.instance.enterInitializationMode()
+            if fmu.version == 2:
+                fmu.instance.setupExperiment(startTime=start_time, stopTime=stop_time)
+                fmu.instance.enterInitializationMode()
+            else:
+                fmu.instance.enterInitializationMode(startTime=start_time, stopTime=stop_time)
             _set_parameters(fmu, values)
             fmu.instance.exitInitializationMode()
 
@@ -382,7 +448,7 @@ def cosimulate(
         )
         k = 0
         try:
-            k = _loop(
+            k = (_native_loop if native else _loop)(
                 steps,
                 h,
                 times,
@@ -393,8 +459,8 @@ def cosimulate(
                 (read_plant, write_ctrl, read_ctrl, write_plant),
                 drive,
                 drive_scale,
-                ctrl.instance,
-                plant.instance,
+                ctrl,
+                plant,
             )
         except _StepRefusedError as exc:
             k = exc.k
@@ -414,6 +480,7 @@ def cosimulate(
             reference_column=reference_input,
             output_column=columns[2],
             log=tuple(log),
+            loop="native" if native else "python",
         )
     finally:
         for fmu in (ctrl, plant):
@@ -423,6 +490,30 @@ def cosimulate(
                 pass
             fmu.instance.freeInstance()
             shutil.rmtree(fmu.unzipped, ignore_errors=True)
+
+
+#: The values of ``cosimulate``'s ``loop``.
+LOOPS = ("auto", "python", "native")
+
+
+def _choose_loop(loop: str, ctrl: _Fmu, plant: _Fmu) -> bool:
+    """Whether the loop runs natively (``loop`` is one of :data:`LOOPS`)."""
+    from mtn_fmu.native_loop import LoopUnavailableError, unavailable_reason
+
+    if loop == "python":
+        return False
+    python = [f.path.name for f in (ctrl, plant) if f.python]
+    if python:
+        if loop == "native":
+            raise LoopUnavailableError(
+                f"loop='native' needs two FMUs with native binaries; {', '.join(python)} "
+                "run(s) PythonFMU's runtime (use loop='python' or 'auto')"
+            )
+        return False
+    reason = unavailable_reason()
+    if reason is not None and loop == "native":
+        raise LoopUnavailableError(reason)
+    return reason is None
 
 
 class _StepRefusedError(RuntimeError):
@@ -442,12 +533,84 @@ _GET_SET = ctypes.CFUNCTYPE(
 _DO_STEP = ctypes.CFUNCTYPE(
     ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
 )
+#: The FMI 3.0 ones (``nValues`` after the values; doStep's four results by address).
+_GET_SET3 = ctypes.CFUNCTYPE(
+    ctypes.c_int,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+    ctypes.c_size_t,
+    ctypes.c_void_p,
+    ctypes.c_size_t,
+)
+_DO_STEP3 = ctypes.CFUNCTYPE(
+    ctypes.c_int,
+    ctypes.c_void_p,
+    ctypes.c_double,
+    ctypes.c_double,
+    ctypes.c_bool,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+)
+
+#: A status the loop's doStep of an FMI 3.0 FMU reports when the FMU asked to terminate
+#: the simulation (``terminateSimulation``); above every FMI status.
+_TERMINATE = 100
 
 
 def _raw(instance: Any, name: str, prototype: Any) -> Callable[..., int]:
     """The FMI function itself (no FMPy status wrapper; the loop checks the status it
     returns), called through ``prototype``."""
     return prototype(ctypes.cast(getattr(instance.dll, name), ctypes.c_void_p).value)
+
+
+def _calls(fmu: _Fmu) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int]]:
+    """``(get, set, do_step)`` of the loop with FMI 2.0's arguments, for either version."""
+    inst = fmu.instance
+    if fmu.version == 2:
+        return (
+            _raw(inst, "fmi2GetReal", _GET_SET),
+            _raw(inst, "fmi2SetReal", _GET_SET),
+            _raw(inst, "fmi2DoStep", _DO_STEP),
+        )
+    get3, set3 = _raw(inst, "fmi3GetFloat64", _GET_SET3), _raw(inst, "fmi3SetFloat64", _GET_SET3)
+    step3 = _raw(inst, "fmi3DoStep", _DO_STEP3)
+    flags = (ctypes.c_bool * 3)()
+    reached = ctypes.c_double()
+    at = ctypes.addressof(flags)
+    event, stop, early, last = at, at + 1, at + 2, ctypes.addressof(reached)
+
+    def get(c: int, vr: int, n: int, values: int) -> int:
+        return get3(c, vr, n, values, n)
+
+    def set_(c: int, vr: int, n: int, values: int) -> int:
+        return set3(c, vr, n, values, n)
+
+    def do_step(c: int, t: float, h: float, no_set_state: int) -> int:
+        flags[1] = False
+        status = step3(c, t, h, True, event, stop, early, last)
+        return _TERMINATE if status <= 1 and flags[1] else status
+
+    return get, set_, do_step
+
+
+def _function_name(fmu: _Fmu, call: str) -> str:
+    """``fmi2GetReal`` or ``fmi3GetFloat64`` etc. for ``call`` in get, set, doStep."""
+    if call == "doStep":
+        return f"fmi{fmu.version}DoStep"
+    real = "Real" if fmu.version == 2 else "Float64"
+    return f"fmi{fmu.version}{call.capitalize()}{real}"
+
+
+def _refused(status: int, role: str, function: str, k: int) -> _StepRefusedError:
+    from fmpy.fmi1 import FMICallException
+
+    if status == _TERMINATE:
+        call: Exception = RuntimeError(f"{function} asked to terminate the simulation")
+    else:
+        call = FMICallException(function, status)
+    return _StepRefusedError(call, role, k)
 
 
 class _Measured:
@@ -515,8 +678,8 @@ def _loop(
     ports: tuple[_RealPort, _RealPort, _RealPort, _RealPort],
     drive: Sequence[int],
     drive_scale: float,
-    ctrl: Any,
-    plant: Any,
+    ctrl_fmu: _Fmu,
+    plant_fmu: _Fmu,
 ) -> int:
     """The Gauss-Seidel loop over the points ``0 .. steps``; returns the last point.
 
@@ -524,9 +687,9 @@ def _loop(
     the rows of the result arrays: within 1.5 times a bare loop of the six FMI calls
     (``benchmarks/bench_native.py``)."""
     read_plant, write_ctrl, read_ctrl, write_plant = ports
-    get_p, set_c = _raw(plant, "fmi2GetReal", _GET_SET), _raw(ctrl, "fmi2SetReal", _GET_SET)
-    get_c, set_p = _raw(ctrl, "fmi2GetReal", _GET_SET), _raw(plant, "fmi2SetReal", _GET_SET)
-    step_c, step_p = _raw(ctrl, "fmi2DoStep", _DO_STEP), _raw(plant, "fmi2DoStep", _DO_STEP)
+    ctrl, plant = ctrl_fmu.instance, plant_fmu.instance
+    get_p, set_p, step_p = _calls(plant_fmu)
+    get_c, set_c, step_c = _calls(ctrl_fmu)
     pc, cc = plant.component, ctrl.component
     address = ctypes.addressof
     p_vr, p_n = address(read_plant.vrs), read_plant.n
@@ -547,10 +710,9 @@ def _loop(
     r_list = refs.tolist()
 
     def refused(status: int, what: str, k: int) -> _StepRefusedError:
-        from fmpy.fmi1 import FMICallException
-
-        role, function = what.split(" ")
-        return _StepRefusedError(FMICallException(function, status), role, k)
+        role, call = what.split(" ")
+        fmu = plant_fmu if role == "plant" else ctrl_fmu
+        return _refused(status, role, _function_name(fmu, call), k)
 
     for k in range(steps + 1):
         t = t_list[k]
@@ -558,7 +720,7 @@ def _loop(
         c_row = c_base + k * c_stride
         status = get_p(pc, p_vr, p_n, p_row)
         if status > 1:
-            raise refused(status, "plant fmi2GetReal", k)
+            raise refused(status, "plant get", k)
         if measured is not None:
             for j, v in enumerate(measured.values(k)):
                 ci_buf[j] = v
@@ -569,13 +731,13 @@ def _loop(
         ci_buf[n_fed] = r_list[k]
         status = set_c(cc, ci_vr, ci_n, ci_at)
         if status > 1:
-            raise refused(status, "controller fmi2SetReal", k)
+            raise refused(status, "controller set", k)
         status = step_c(cc, t, h, 1)
         if status > 1:
-            raise refused(status, "controller fmi2DoStep", k)
+            raise refused(status, "controller doStep", k)
         status = get_c(cc, co_vr, co_n, c_row)
         if status > 1:
-            raise refused(status, "controller fmi2GetReal", k)
+            raise refused(status, "controller get", k)
         if k < steps:
             if direct is not None:
                 status = set_p(pc, pi_vr, 1, c_row + direct)
@@ -585,11 +747,60 @@ def _loop(
                     pi_buf[j] = drive_scale * flat_c[at + i]
                 status = set_p(pc, pi_vr, pi_n, address(pi_buf))
             if status > 1:
-                raise refused(status, "plant fmi2SetReal", k)
+                raise refused(status, "plant set", k)
             status = step_p(pc, t, h, 1)
             if status > 1:
-                raise refused(status, "plant fmi2DoStep", k)
+                raise refused(status, "plant doStep", k)
     return steps
+
+
+def _native_loop(
+    steps: int,
+    h: float,
+    times: NDArray[np.float64],
+    refs: NDArray[np.float64],
+    plant_rows: NDArray[np.float64],
+    ctrl_rows: NDArray[np.float64],
+    measured: _Measured | None,
+    ports: tuple[_RealPort, _RealPort, _RealPort, _RealPort],
+    drive: Sequence[int],
+    drive_scale: float,
+    ctrl_fmu: _Fmu,
+    plant_fmu: _Fmu,
+) -> int:
+    """:func:`_loop` in C (:class:`mtn_fmu.native_loop.NativeLoop`): the same calls, the
+    same numbers, the same errors."""
+    from mtn_fmu.native_loop import CALLS, STOP_QUANTIZE, STOP_TERMINATE, NativeLoop
+
+    loop = NativeLoop(
+        ctrl_fmu.instance,
+        plant_fmu.instance,
+        (ctrl_fmu.version, plant_fmu.version),
+        steps,
+        h,
+        times,
+        refs,
+        tuple((port.vrs, port.values) for port in ports),
+        plant_rows,
+        ctrl_rows,
+        list(range(ports[1].n - 1)) if measured is None else list(measured.feed),
+        list(drive),
+        drive_scale,
+        None if measured is None else measured.noise,
+        0 if measured is None else measured.delay,
+        0.0 if measured is None else measured.step,
+        measured is not None,
+    )
+    stop = loop.run()
+    if stop is None:
+        return steps
+    if stop.kind == STOP_QUANTIZE:
+        round(stop.value)  # raises what the Python loop's sensor raises (non-finite)
+        raise RuntimeError(f"the native loop could not quantise {stop.value}")
+    role, fmi2, fmi3 = CALLS[stop.call]
+    fmu = plant_fmu if role == "plant" else ctrl_fmu
+    status = _TERMINATE if stop.kind == STOP_TERMINATE else stop.status
+    raise _refused(status, role, fmi2 if fmu.version == 2 else fmi3, stop.point)
 
 
 def _rows(

@@ -63,6 +63,7 @@ __all__ = [
     "CFLAGS",
     "HOST_SOURCE",
     "LINUX64",
+    "LOOP_SOURCE",
     "PLATFORMS",
     "SANITIZER_FLAGS",
     "SOURCE_DIR",
@@ -77,6 +78,7 @@ __all__ = [
     "build_native_fmus",
     "compile_host",
     "compile_library",
+    "compile_loop_library",
     "controller_model",
     "fmi_headers",
     "main",
@@ -97,6 +99,10 @@ SOURCE_DIR = Path(__file__).resolve().parent / "src"
 
 #: The C co-simulation master of the tests (no Python in its process).
 HOST_SOURCE = Path(__file__).resolve().parent / "host" / "fmu_host.c"
+
+#: The communication loop of :func:`mtn_fmu.cosim.cosimulate` in C, a shared library
+#: loaded by :mod:`mtn_fmu.native_loop`.
+LOOP_SOURCE = Path(__file__).resolve().parent / "host" / "cosim_loop.c"
 
 #: Compiler flags. ``-ffp-contract=off``: no fused multiply-add unless written (the
 #: evaluation order is part of the back-to-back agreement with the Python core);
@@ -779,6 +785,33 @@ def compile_host(
     command += ["-o", str(exe), str(HOST_SOURCE), *target.host_libraries]
     _run_compiler(command, exe)
     return exe
+
+
+def compile_loop_library(
+    output: Path, target: Platform = LINUX64, compiler: str | None = None
+) -> Path:
+    """Compile the loop library :data:`LOOP_SOURCE` with the flags of the FMU binaries.
+
+    Parameters
+    ----------
+    output : Path
+        The shared library to write (``.so``, ``.dll``).
+    target : Platform
+        The platform the library is loaded on.
+    compiler : str, optional
+        Instead of the platform's compiler.
+
+    Returns
+    -------
+    Path
+        ``output``.
+
+    Raises
+    ------
+    ToolchainMissingError, RuntimeError
+        As :func:`compile_library`.
+    """
+    return compile_library([LOOP_SOURCE], [fmi_headers()], Path(output), compiler, (), target)
 
 
 def _run_compiler(command: Sequence[str], output: Path) -> None:
