@@ -114,6 +114,12 @@ def cmd_build(args: argparse.Namespace) -> int:
             return EXIT_FAILED
         for path in paths:
             print(path)
+        from mtn_fmu.native_loop import LoopUnavailableError, library_path
+
+        try:  # cosimulate's native loop, compiled once into the cache
+            print(f"native loop: {library_path()}")
+        except LoopUnavailableError as exc:
+            print(f"mtn-fmu build: {exc}", file=sys.stderr)
     elif args.native:
         print(
             f"mtn-fmu build: no native FMU for approximator {structure.approximator!r} "
@@ -189,6 +195,7 @@ def _reference(args: argparse.Namespace) -> Reference:
 
 def cmd_cosim(args: argparse.Namespace) -> int:
     from mtn_fmu.cosim import CosimulationError, cosimulate
+    from mtn_fmu.native_loop import LoopUnavailableError
 
     controller = Path(args.controller)
     plant = Path(args.plant)
@@ -221,7 +228,10 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             controller_parameters=ctrl_params,
             plant_parameters=plant_params,
             debug_logging=args.debug_logging,
+            loop=args.loop,
         )
+    except LoopUnavailableError as exc:
+        raise UsageError(str(exc)) from exc
     except CosimulationError as exc:
         print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
         if exc.partial is not None and args.csv:
@@ -608,6 +618,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--plot", default="out/cosim.png", help="plot PNG ('' for none)")
     c.add_argument("--ssp", default="", help="also write the loop as an SSP file")
     c.add_argument("--debug-logging", action="store_true", help="FMU debug logging on")
+    c.add_argument(
+        "--loop",
+        choices=("auto", "python", "native"),
+        default="auto",
+        help="where the communication loop runs: in C when both FMUs are native (auto, "
+        "the default), or forced; the same numbers either way",
+    )
     c.set_defaults(func=cmd_cosim)
 
     d = sub.add_parser("docs", help="write the FMU variable tables as Markdown")

@@ -1,0 +1,274 @@
+"""The native loop (``controller_fmu/native/host/cosim_loop.c``, :mod:`mtn_fmu.native_loop`)
+against the Python loop of :func:`mtn_fmu.cosim.cosimulate`, and FMI 3.0 FMUs in both.
+
+The two loops drive the same FMU binaries in one process with the same calls in the same
+order, so every recorded column must agree bit for bit (compared as bytes, NaN included),
+for each option of the loop: measurement noise (array and callable), delay,
+quantisation, drive scale, several fed-back signals and recorded outputs, FMI 2.0, 3.0
+and mixed, a third-party C plant, and runs an FMU stops (the same error, partial result
+and log). The FMI 3.0 plant and controller are built from the same C sources with the
+same flags as the FMI 2.0 ones, so on one machine they give the FMI 2.0 figures exactly.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from mtn_fmu import SineReference, StepReference
+from mtn_fmu.cosim import CosimulationError, cosimulate
+from mtn_fmu.native_loop import LoopUnavailableError, library_path
+
+H = 1e-4
+DIVERGING = {"control.k": 1000.0, "estimator.w_norm_max": 1e3}
+
+
+@pytest.fixture(scope="module")
+def fmus(native_fmus):
+    """``{(role, FMI version): path}`` of the native controller and plant."""
+    return {
+        (role, v): native_fmus[(ident, v)]
+        for role, ident in (("c", "MTNController"), ("p", "HydraulicServo"))
+        for v in (2, 3)
+    }
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> None:
+    assert a.dtype == b.dtype and len(a) == len(b)
+    for name in a.dtype.names:
+        assert a[name].tobytes() == b[name].tobytes(), name
+
+
+def _both(controller, plant, *args, **kwargs):
+    """Both loops on the same FMUs; asserts the results are identical."""
+    py = cosimulate(controller, plant, *args, loop="python", **kwargs)
+    nat = cosimulate(controller, plant, *args, loop="native", **kwargs)
+    assert (py.loop, nat.loop) == ("python", "native")
+    _same(py.data, nat.data)
+    assert py.log == nat.log
+    return py, nat
+
+
+def _both_fail(controller, plant, *args, **kwargs):
+    """Both loops stop; asserts the same message, partial result and log."""
+    errors = []
+    for loop in ("python", "native"):
+        with pytest.raises(CosimulationError) as exc:
+            cosimulate(controller, plant, *args, loop=loop, **kwargs)
+        errors.append(exc.value)
+    py, nat = errors
+    assert str(py) == str(nat)
+    assert py.log == nat.log
+    assert py.partial is not None and nat.partial is not None
+    _same(py.partial, nat.partial)
+    return py
+
+
+@pytest.mark.parametrize("versions", [(2, 2), (3, 3), (2, 3), (3, 2)])
+def test_step_with_recorded_outputs_is_bit_equal(fmus, versions):
+    c, p = fmus[("c", versions[0])], fmus[("p", versions[1])]
+    py, _ = _both(
+        c,
+        p,
+        StepReference(1.0),
+        0.5,
+        record_controller=("u", "nu", "inv_b_hat", "w_norm", "e", "x_d[2]"),
+        record_plant=("x[2]", "x[3]"),
+    )
+    assert py.data.dtype.names == (
+        "time", "y_ref", "y", "x[2]", "x[3]", "u", "nu", "inv_b_hat", "w_norm", "e", "x_d[2]"
+    )  # fmt: skip
+    assert len(py.data) == 5001
+    assert 0.5 < py.data["y"][-1] < 1.5  # it tracks
+
+
+def test_default_loop_is_native_for_native_fmus_and_python_for_python_fmus(fmus, built_fmus):
+    nat = cosimulate(fmus[("c", 2)], fmus[("p", 2)], StepReference(1.0), 0.01)
+    py = cosimulate(*built_fmus, StepReference(1.0), 0.01)
+    assert (nat.loop, py.loop) == ("native", "python")
+    with pytest.raises(LoopUnavailableError, match="PythonFMU"):
+        cosimulate(*built_fmus, StepReference(1.0), 0.01, loop="native")
+    with pytest.raises(ValueError, match="loop must be one of"):
+        cosimulate(fmus[("c", 2)], fmus[("p", 2)], StepReference(1.0), 0.01, loop="C")
+
+
+def test_noise_array_and_callable(fmus):
+    rng = np.random.default_rng(7)
+    noise = rng.normal(0.0, 1e-3, 5001)
+    py, _ = _both(fmus[("c", 2)], fmus[("p", 2)], SineReference(), 0.5, measurement_noise=noise)
+    _both(
+        fmus[("c", 3)],
+        fmus[("p", 3)],
+        SineReference(),
+        0.5,
+        measurement_noise=lambda k, t: 1e-3 * math.sin(1e3 * t) + 1e-4 * (k % 3),
+    )
+    clean = cosimulate(fmus[("c", 2)], fmus[("p", 2)], SineReference(), 0.5)
+    assert not np.array_equal(py.data["u"], clean.data["u"])  # the noise got in
+
+
+@pytest.mark.parametrize("delay", [1, 3, 7000])
+def test_measurement_delay(fmus, delay):
+    py, _ = _both(fmus[("c", 2)], fmus[("p", 3)], StepReference(1.0), 0.5, measurement_delay=delay)
+    if delay > 5000:  # longer than the run: the controller sees y(0) = 0 only, open loop
+        assert py.data["y"][-1] > 10.0
+
+
+@pytest.mark.parametrize("step", [2.0**-8, 1e-3, 0.01])
+def test_quantisation(fmus, step):
+    py, _ = _both(fmus[("c", 2)], fmus[("p", 2)], StepReference(1.0), 0.5, quantization=step)
+    assert np.isfinite(py.data["u"]).all()
+
+
+def test_noise_delay_and_quantisation_on_two_fed_back_signals(fmus):
+    # x[2] goes to an input the controller reads but this structure does not use: both
+    # fed-back values pass the sensor (noise, delay, rounding to the step)
+    noise = np.random.default_rng(3).uniform(-2e-3, 2e-3, 5001)
+    _both(
+        fmus[("c", 3)],
+        fmus[("p", 2)],
+        StepReference(1.0),
+        0.5,
+        plant_to_controller={"y": "y", "x[2]": "y_ref_der[1]"},
+        record_plant=("x[1]",),
+        measurement_noise=noise,
+        measurement_delay=2,
+        quantization=1e-3,
+    )
+
+
+@pytest.mark.parametrize("scale", [0.5, 2.0, 0.9])
+def test_drive_scale(fmus, scale):
+    py, _ = _both(fmus[("c", 2)], fmus[("p", 2)], StepReference(1.0), 0.5, drive_scale=scale)
+    nominal = cosimulate(fmus[("c", 2)], fmus[("p", 2)], StepReference(1.0), 0.5)
+    assert not np.array_equal(py.data["y"], nominal.data["y"])
+
+
+def test_third_party_c_plant_with_named_connections(fmus, c_plant_fmu):
+    py, _ = _both(
+        fmus[("c", 2)],
+        c_plant_fmu,
+        StepReference(1.0),
+        0.05,
+        plant_to_controller={"piston_pos": "y"},
+        controller_to_plant={"u": "valve_cmd"},
+        record_plant=("piston_vel", "force_term"),
+    )
+    # measured at 50 ms (as tests/test_cli.py): the C plant, RK4 sub-steps
+    assert py.data["piston_pos"][-1] == pytest.approx(1.00078973, rel=1e-6)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_diverging_controller_stops_both_loops_at_the_same_point(fmus, version):
+    err = _both_fail(
+        fmus[("c", version)],
+        fmus[("p", 5 - version)],
+        StepReference(1.0),
+        2.0,
+        controller_parameters=DIVERGING,
+    )
+    assert f"controller fmi{version}DoStep failed with status 2 (discard)" in str(err)
+    assert "diverged" in str(err) and 10 < len(err.partial) < 20_001
+    assert math.isnan(err.partial["u"][-1]) and np.isfinite(err.partial["y"][-1])
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_plant_refusing_its_input_stops_both_loops(fmus, version):
+    # u * 1e308 is not finite from the first step on: the plant discards that doStep
+    err = _both_fail(
+        fmus[("c", 2)], fmus[("p", version)], StepReference(1.0), 0.1, drive_scale=1e308
+    )
+    assert f"plant fmi{version}DoStep failed with status 2 (discard)" in str(err)
+    assert len(err.partial) == 2
+
+
+def test_a_non_finite_measurement_mid_run(fmus):
+    noise = np.zeros(1001)
+    noise[500] = math.nan
+    err = _both_fail(
+        fmus[("c", 3)], fmus[("p", 3)], StepReference(1.0), 0.1, measurement_noise=noise
+    )
+    assert "t = 0.05 s" in str(err) and "non-finite input" in str(err)
+    assert len(err.partial) == 501
+    # quantising an infinite value: the same exception as Python's round
+    noise[500] = math.inf
+    for loop in ("python", "native"):
+        with pytest.raises(OverflowError, match="cannot convert float infinity"):
+            cosimulate(
+                fmus[("c", 2)],
+                fmus[("p", 2)],
+                StepReference(1.0),
+                0.1,
+                measurement_noise=noise,
+                quantization=0.01,
+                loop=loop,
+            )
+
+
+def test_long_run_over_several_chunks(fmus):
+    # 3 s = 30 001 points: the library is called in chunks; the Python loop in one go
+    _both(fmus[("c", 2)], fmus[("p", 2)], SineReference(), 3.0, measurement_delay=1)
+
+
+def test_fmi3_gives_the_fmi2_figures(fmus):
+    # the FMI 3.0 binaries are the FMI 2.0 ones' C sources with the same flags: on one
+    # machine the same numbers
+    base = cosimulate(fmus[("c", 2)], fmus[("p", 2)], SineReference(), 2.0)
+    for versions in ((2, 3), (3, 3), (3, 2)):
+        other = cosimulate(fmus[("c", versions[0])], fmus[("p", versions[1])], SineReference(), 2.0)
+        _same(base.data, other.data)
+    py3 = cosimulate(fmus[("c", 3)], fmus[("p", 3)], SineReference(), 2.0, loop="python")
+    _same(base.data, py3.data)
+
+
+def test_fmi3_parameters_and_errors(fmus):
+    # a Float64 plant parameter, Int32, Boolean and String controller parameters (FMI 3.0)
+    kwargs = {
+        "plant_parameters": {"m": 45.0},
+        "controller_parameters": {
+            "reference.order": 4,
+            "differentiator.taylor": True,
+            "estimator.law": "least_squares",
+        },
+    }
+    two = _both(fmus[("c", 2)], fmus[("p", 2)], StepReference(1.0), 0.2, **kwargs)[0]
+    three = _both(fmus[("c", 3)], fmus[("p", 3)], StepReference(1.0), 0.2, **kwargs)[0]
+    _same(two.data, three.data)
+    # an invalid plant parameter: refused at initialisation, as in FMI 2.0
+    for version in (2, 3):
+        with pytest.raises(FMICallException, match=f"fmi{version}ExitInitializationMode"):
+            cosimulate(
+                fmus[("c", version)],
+                fmus[("p", version)],
+                StepReference(1.0),
+                0.2,
+                plant_parameters={"m": -1.0},
+            )
+
+
+def test_library_compiled_once_into_the_cache(tmp_path, monkeypatch):
+    # a fresh cache in a fresh process: compiled on first use, then taken from the cache
+    code = (
+        "import os, time\n"
+        "from mtn_fmu.native_loop import library_path, load_library\n"
+        "p = library_path(); m = os.stat(p).st_mtime_ns; load_library()\n"
+        "assert library_path(build=False) == p and os.stat(p).st_mtime_ns == m\n"
+        "print(p)\n"
+    )
+    env = {**os.environ, "MTN_FMU_CACHE": str(tmp_path / "cache")}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    path = Path(out.stdout.strip())
+    assert path.parent == tmp_path / "cache" and path.is_file()
+    assert [p.name for p in path.parent.iterdir()] == [path.name]  # no leftovers
+    monkeypatch.setenv("MTN_FMU_CACHE", str(tmp_path / "empty"))
+    with pytest.raises(LoopUnavailableError, match="not compiled yet"):
+        library_path(build=False)
