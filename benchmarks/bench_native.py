@@ -4,11 +4,14 @@
    arrays: set ``y``, ``y_ref``; ``doStep``; get ``u``), native (FMI 2.0 and 3.0) beside
    the Python FMU of :func:`controller_fmu.build.build_all`. Target: native >= 10x faster.
 2. Wall time of the 10 s step scenario (100 001 communication points of 0.1 ms) with both
-   native FMUs: through :func:`mtn_fmu.cosim.cosimulate` (loading included), a minimal
-   FMPy loop (FMI 2.0 and 3.0), and FMPy's container FMU, which couples the two FMUs in
-   native code (one ``doStep`` per 10 ms of recording, 100 substeps each inside the
-   container; its coupling is Jacobi, so the plant sees ``u`` one sample later). Target:
-   < 1 s. The pure-Python loop is timed for comparison.
+   native FMUs: through :func:`mtn_fmu.cosim.cosimulate` with its native loop (FMI 2.0 and
+   3.0) and its Python loop, a minimal FMPy loop (FMI 2.0 and 3.0), FMPy's container FMU,
+   which couples the two FMUs in native code (one ``doStep`` per 10 ms of recording, 100
+   substeps each inside the container; its coupling is Jacobi, so the plant sees ``u`` one
+   sample later), and the C host (no Python). ``cosimulate``'s loop is the median 10 s run
+   less the median run of one point (loading, initialisation, result), printed on its own
+   line; target: the native loop at most 2.5 times the C host. The pure-Python loop is
+   timed for comparison.
 3. The longest communication step the native controller takes: one ``doStep`` of
    :data:`~controller_fmu.variables.MAX_SAMPLES_PER_STEP` samples (10 s of the default
    0.1 ms sample time), fed the unit step's ``y``; median of 5.
@@ -305,6 +308,25 @@ def longest_step(controller: Path) -> float:
     return statistics.median(times)
 
 
+def cosimulate_times(
+    controller: Path, plant: Path, loop: str, runs: int = 5
+) -> tuple[float, float]:
+    """``(loop, loading)`` seconds of :func:`cosimulate` on the 10 s step: the median 10 s
+    run less the median run of one point, and that one-point run (loading, initialisation,
+    result), over ``runs`` interleaved pairs."""
+    short, full = [], []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        cosimulate(controller, plant, StepReference(), H, loop=loop)
+        short.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        result = cosimulate(controller, plant, StepReference(), STEPS_10S * H, loop=loop)
+        full.append(time.perf_counter() - t0)
+        assert result.loop == loop
+    loading = statistics.median(short)
+    return statistics.median(full) - loading, loading
+
+
 def main(argv: list[str] | None = None) -> None:
     argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -344,11 +366,16 @@ def main(argv: list[str] | None = None) -> None:
         ]
         print(f"   pure-Python loop (reference)         {pure:6.2f} s")
         ctrl2, plant2 = native[("MTNController", "2")], native[("HydraulicServo", "2")]
-        t0 = time.perf_counter()
-        result = cosimulate(ctrl2, plant2, StepReference(), 10.0)
-        wall = time.perf_counter() - t0
+        result = cosimulate(ctrl2, plant2, StepReference(), 10.0)  # compiles the native loop
         m = result.metrics()
-        print(f"   mtn_fmu.cosim.cosimulate, FMI 2.0    {wall:6.2f} s  (loading included)")
+        c_host = host_loop(native, folder)
+        for v, loop in (("2", "native"), ("3", "native"), ("2", "python")):
+            wall, loading = cosimulate_times(
+                native[("MTNController", v)], native[("HydraulicServo", v)], loop
+            )
+            ratio = f"  ({wall / (c_host * STEPS_10S):.2f}x the C host)" if c_host else ""
+            print(f"   cosimulate, {loop} loop, FMI {v}.0 {wall:8.3f} s{ratio}")
+            print(f"     its loading, one point            {loading:8.3f} s")
         for v in ("2", "3"):
             wall, ys = loop_10s(native[("MTNController", v)], native[("HydraulicServo", v)])
             print(
@@ -364,7 +391,6 @@ def main(argv: list[str] | None = None) -> None:
             f"   FMPy container FMU (FMI 3.0, Jacobi) {wall:6.2f} s  "
             f"(RMSE at 100 Hz {mc.rmse:.5f} vs Python {mp.rmse:.5f})"
         )
-        c_host = host_loop(native, folder)
         if c_host is not None:
             print(
                 f"   C host, no Python (fmu_host.c)       {c_host * STEPS_10S:6.2f} s  "
