@@ -280,7 +280,8 @@ def plant_constants(plant_fmu: str | Path) -> dict[str, float]:
     md = read_model_description(str(plant_fmu))
     out = {}
     for v in md.modelVariables:
-        if v.causality != "parameter" or v.type != "Real" or v.name.startswith("x0"):
+        real = v.type in ("Real", "Float64")  # FMI 2.0, FMI 3.0
+        if v.causality != "parameter" or not real or v.name.startswith("x0"):
             continue
         value = float(v.start) if v.start is not None else math.nan
         if math.isfinite(value) and value != 0.0:
@@ -368,7 +369,8 @@ def run_margins(
     Parameters
     ----------
     controller_fmu, plant_fmu : path
-        FMI 2.0 co-simulation FMUs (the native ones are about 10 times faster).
+        FMI 2.0 or 3.0 co-simulation FMUs (the native ones run in cosimulate's native loop,
+        many times faster).
     spec, targets : MarginSpec, MarginTargets, optional
         What to vary and what each run must meet (defaults: the full study).
     controller_parameters, plant_parameters : mapping, optional

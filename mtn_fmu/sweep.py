@@ -207,13 +207,14 @@ def nominal_values(
                 + ", ".join(names),
                 scenario.path,
             )
-        if p.values is None and var.type != "Real":
+        real = var.type in ("Real", "Float64")  # FMI 2.0, FMI 3.0
+        if p.values is None and not real:
             raise ScenarioError(key, f"relative/uniform need a Real, {p.variable} is {var.type}")
         setup = scenario.controller if p.target == "controller" else scenario.plant
         override = setup.parameter_dict().get(p.variable)
         if override is not None:
             out[p.name] = override  # type: ignore[assignment]
-        elif var.type == "Real":
+        elif real:
             out[p.name] = float(var.start)
         else:
             out[p.name] = var.start

@@ -272,3 +272,130 @@ def test_library_compiled_once_into_the_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("MTN_FMU_CACHE", str(tmp_path / "empty"))
     with pytest.raises(LoopUnavailableError, match="not compiled yet"):
         library_path(build=False)
+
+
+# --------------------------------------------------------------------------------------
+# the commands that run loops: sweep (local and Dask workers), margins, regress, cosim
+# --------------------------------------------------------------------------------------
+
+SWEEP = """
+[scenario]
+description = "native loop sweep"
+[controller]
+fmu = "{controller}"
+record = ["u", "nu"]
+[plant]
+fmu = "{plant}"
+[reference]
+kind = "step"
+final = 1.0
+time = 0.0
+[run]
+stop_time = 0.05
+step_size = 1e-4
+[noise]
+std = 1e-7
+[measurement]
+delay = 1
+quantization = 1e-6
+[thresholds]
+RMSE = 1.0
+[sweep]
+kind = "monte_carlo"
+runs = 6
+seed = 5
+[sweep.parameters]
+"plant.m" = {{ relative = 0.2 }}
+"controller.control.k" = {{ uniform = [1.8, 2.2] }}
+"""
+
+
+def _sweep_table(controller: Path, plant: Path, out: Path, **kwargs) -> bytes:
+    from mtn_fmu.scenario import load_scenario
+    from mtn_fmu.sweep import run_sweep
+
+    study = out.with_suffix(".toml")
+    study.write_text(
+        SWEEP.format(controller=controller.as_posix(), plant=plant.as_posix()), "utf-8"
+    )
+    result = run_sweep(load_scenario(study), out, progress=False, **kwargs)
+    assert result.complete and result.failed == 0 and result.new_runs == 6
+    return (out / "results.csv").read_bytes()
+
+
+def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_path, monkeypatch):
+    import mtn_fmu.native_loop as native_loop
+
+    c2, p2, p3 = fmus[("c", 2)], fmus[("p", 2)], fmus[("p", 3)]
+    table = _sweep_table(c2, p2, tmp_path / "native", workers=1)
+    # the FMI 3.0 plant gives the FMI 2.0 plant's table
+    assert _sweep_table(c2, p3, tmp_path / "fmi3", workers=1) == table
+    # Dask workers, each with an empty cache of its own: they compile and load the loop
+    distributed = pytest.importorskip("distributed")
+    cache = tmp_path / "worker-cache"
+    monkeypatch.setenv("MTN_FMU_CACHE", str(cache))
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    try:
+        dask_table = _sweep_table(c2, p3, tmp_path / "dask", scheduler=cluster.scheduler_address)
+    finally:
+        cluster.close()
+    assert dask_table == table
+    assert [p.suffix for p in cache.iterdir()] == [".so"]
+    # the Python loop (the native one made unavailable in this process): the same table
+    monkeypatch.setattr(native_loop, "unavailable_reason", lambda: "switched off")
+    assert cosimulate(c2, p2, StepReference(1.0), 0.001).loop == "python"
+    assert _sweep_table(c2, p2, tmp_path / "python", workers=1) == table
+
+
+def test_margins_with_the_fmi3_plant_gives_the_fmi2_figures(fmus):
+    from mtn_fmu.margins import MarginSpec, plant_constants, run_margins
+
+    assert plant_constants(fmus[("p", 3)]) == plant_constants(fmus[("p", 2)])
+    two = run_margins(fmus[("c", 2)], fmus[("p", 2)], spec=MarginSpec.quick(), workers=1)
+    three = run_margins(fmus[("c", 3)], fmus[("p", 3)], spec=MarginSpec.quick(), workers=1)
+    assert len(two.rows) == len(three.rows) == 52
+    for a, b in zip(two.rows, three.rows, strict=True):
+        assert (a.scenario, a.case, a.diverged, a.failures) == (
+            b.scenario,
+            b.case,
+            b.diverged,
+            b.failures,
+        )
+        assert a.metrics.keys() == b.metrics.keys()
+        for name, value in a.metrics.items():
+            other = b.metrics[name]
+            assert value == other or (math.isnan(value) and math.isnan(other)), name
+    assert two.summary == three.summary.replace("fmi3", "fmi2")
+
+
+def test_regress_scenario_on_the_fmi3_plant(fmus, tmp_path):
+    from mtn_fmu.scenario import load_scenario, run_scenario
+
+    path = tmp_path / "s.toml"
+    text = SWEEP.split("[sweep]")[0].replace("{{", "{").replace("}}", "}")
+    path.write_text(
+        text.format(controller=fmus[("c", 2)].as_posix(), plant=fmus[("p", 3)].as_posix())
+    )
+    scenario = load_scenario(path)
+    result = run_scenario(scenario, fmus[("c", 2)], fmus[("p", 3)])
+    assert result.loop == "native"
+    again = run_scenario(scenario, fmus[("c", 2)], fmus[("p", 2)])
+    _same(result.data, again.data)
+
+
+def test_cli_cosim_loop_option_and_fmi3_plant(fmus, built_fmus, tmp_path, capsys):
+    from mtn_fmu.cli import main
+
+    lines = {}
+    for loop, plant in (("native", fmus[("p", 3)]), ("python", fmus[("p", 2)])):
+        args = ["cosim", "--controller", str(fmus[("c", 2)]), "--plant", str(plant)]
+        args += ["--stop-time", "0.2", "--csv", str(tmp_path / f"{loop}.csv"), "--plot", ""]
+        assert main([*args, "--loop", loop]) == 0
+        lines[loop] = capsys.readouterr().out.splitlines()[0]
+    assert lines["native"] == lines["python"] and lines["native"].startswith("RMSE ")
+    assert (tmp_path / "native.csv").read_bytes() == (tmp_path / "python.csv").read_bytes()
+    args = ["cosim", "--controller", str(built_fmus[0]), "--plant", str(built_fmus[1])]
+    assert main([*args, "--stop-time", "0.01", "--csv", "", "--plot", "", "--loop", "native"]) == 2
+    assert "PythonFMU" in capsys.readouterr().err
