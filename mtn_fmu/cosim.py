@@ -125,8 +125,14 @@ def _load(path: Path, name: str, log: list[str], debug: bool) -> _Fmu:
         md = read_model_description(str(path), validate=True)
     except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:
         raise FmuLoadError(f"{path} is not a valid FMU: {exc}") from exc
-    if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
-        raise FmuLoadError(f"{path} is not an FMI 2.0 or 3.0 co-simulation FMU")
+    if md.fmiVersion not in ("2.0", "3.0"):
+        raise FmuLoadError(
+            f"{path} is an FMI {md.fmiVersion} FMU; co-simulation needs FMI 2.0 or 3.0"
+        )
+    if md.coSimulation is None:
+        raise FmuLoadError(
+            f"{path} is not an FMI {md.fmiVersion} co-simulation FMU (model exchange only)"
+        )
     unzipped = Path(extract(str(path)))
     try:
         # PythonFMU's runtime dereferences resources/slavemodule.txt without checking it:
