@@ -117,7 +117,7 @@ def cmd_build(args: argparse.Namespace) -> int:
         from mtn_fmu.native_loop import LoopUnavailableError, library_path
 
         try:  # cosimulate's native loop, compiled once into the cache
-            print(f"native loop: {library_path()}")
+            print(f"mtn-fmu build: cosimulate's native loop: {library_path()}", file=sys.stderr)
         except LoopUnavailableError as exc:
             print(f"mtn-fmu build: {exc}", file=sys.stderr)
     elif args.native:
