@@ -374,8 +374,9 @@ def main(argv: list[str] | None = None) -> None:
                 native[("MTNController", v)], native[("HydraulicServo", v)], loop
             )
             ratio = f"  ({wall / (c_host * STEPS_10S):.2f}x the C host)" if c_host else ""
-            print(f"   cosimulate, {loop} loop, FMI {v}.0 {wall:8.3f} s{ratio}")
-            print(f"     its loading, one point            {loading:8.3f} s")
+            label = f"cosimulate, {loop} loop, FMI {v}.0"
+            print(f"   {label:37s}{wall:6.3f} s{ratio}")
+            print(f"   {'  its loading (a run of one point)':37s}{loading:6.3f} s")
         for v in ("2", "3"):
             wall, ys = loop_10s(native[("MTNController", v)], native[("HydraulicServo", v)])
             print(
