@@ -165,6 +165,50 @@ def test_third_party_c_plant_with_named_connections(fmus, c_plant_fmu):
     assert py.data["piston_pos"][-1] == pytest.approx(1.00078973, rel=1e-6)
 
 
+@pytest.fixture(scope="module")
+def c_plant3_fmu(tmp_path_factory):
+    """The hand-written FMI 3.0 C plant (ServoPlantC's physics), compiled once."""
+    from fmus.build_c_plant3 import build_c_plant3_fmu
+
+    return build_c_plant3_fmu(tmp_path_factory.mktemp("cplant3"))
+
+
+C_PLANT = {
+    "plant_to_controller": {"piston_pos": "y"},
+    "controller_to_plant": {"u": "valve_cmd"},
+    "record_plant": ("piston_vel", "force_term"),
+}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_third_party_fmi3_plant_gives_the_fmi2_plants_numbers(
+    fmus, c_plant_fmu, c_plant3_fmu, version
+):
+    # a Reference-FMUs-style FMI 3.0 plant, not built by the project: both loops agree,
+    # and with ServoPlantC's arithmetic it gives ServoPlantC's (FMI 2.0) numbers exactly
+    noise = np.random.default_rng(1).normal(0.0, 1e-6, 2001)
+    kwargs = {**C_PLANT, "measurement_noise": noise, "measurement_delay": 1}
+    _, nat = _both(fmus[("c", version)], c_plant3_fmu, StepReference(1.0), 0.2, **kwargs)
+    two = cosimulate(fmus[("c", version)], c_plant_fmu, StepReference(1.0), 0.2, **kwargs)
+    _same(two.data, nat.data)
+
+
+def test_an_fmi3_plant_asking_to_terminate_stops_both_loops(fmus, c_plant3_fmu):
+    err = _both_fail(
+        fmus[("c", 2)],
+        c_plant3_fmu,
+        StepReference(1.0),
+        0.5,
+        plant_parameters={"stop_position": 0.5},
+        **C_PLANT,
+    )
+    assert "plant fmi3DoStep asked to terminate the simulation" in str(err)
+    p = err.partial
+    # the last row is the point whose plant step went beyond: its state before the step
+    assert np.all(np.abs(p["piston_pos"]) <= 0.5) and p["piston_pos"][-1] > 0.49
+    assert any("beyond stop_position" in m for m in err.log)
+
+
 @pytest.mark.parametrize("version", [2, 3])
 def test_a_diverging_controller_stops_both_loops_at_the_same_point(fmus, version):
     err = _both_fail(
