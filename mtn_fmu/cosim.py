@@ -133,7 +133,7 @@ def _load(path: Path, name: str, log: list[str], debug: bool) -> _Fmu:
         raise FmuLoadError(
             f"{path} is not an FMI {md.fmiVersion} co-simulation FMU (model exchange only)"
         )
-    unzipped = Path(extract(str(path)))
+    unzipped = Path(extract(str(path), include=_needed))
     try:
         # PythonFMU's runtime dereferences resources/slavemodule.txt without checking it:
         # a PythonFMU FMU without it would crash the host process, so check first
@@ -154,6 +154,19 @@ def _load(path: Path, name: str, log: list[str], debug: bool) -> _Fmu:
             pass
     refs = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
     return _Fmu(path, md, fmu, refs, unzipped, python)
+
+
+def _needed(name: str) -> bool:
+    """Whether an FMU's file is extracted: not its sources or documentation, nor the
+    binaries of other platforms (the largest part of the native FMUs)."""
+    from fmpy import platform, platform_tuple
+
+    top, _, rest = name.partition("/")
+    if top in ("sources", "documentation"):
+        return False
+    if top == "binaries":
+        return rest.partition("/")[0] in (platform, platform_tuple)
+    return True
 
 
 def _is_pythonfmu(unzipped: Path, md: Any) -> bool:
