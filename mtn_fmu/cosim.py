@@ -311,16 +311,17 @@ class _RealPort:
         self.vrs = (fmi2ValueReference * self.n)(*(fmu.refs[n][0] for n in names))
         self.values = (fmi2Real * self.n)()
         self.component = fmu.instance.component
-        self.get_fn = getattr(fmu.instance.dll, f"fmi{fmu.version}Get{real}")
-        self.set_fn = getattr(fmu.instance.dll, f"fmi{fmu.version}Set{real}")
+        self.get_fn = getattr(fmu.instance, f"fmi{fmu.version}Get{real}")
+        self.set_fn = getattr(fmu.instance, f"fmi{fmu.version}Set{real}")
+        self.sizes = (self.n,) if fmu.version == 2 else (self.n, self.n)  # FMI 3.0: nValues
 
     def get(self) -> ctypes.Array:
-        self.get_fn(self.component, self.vrs, self.n, self.values)
+        self.get_fn(self.component, self.vrs, *self.sizes[:1], self.values, *self.sizes[1:])
         return self.values
 
     def set(self, values: Sequence[float]) -> None:
         self.values[:] = values
-        self.set_fn(self.component, self.vrs, self.n, self.values)
+        self.set_fn(self.component, self.vrs, *self.sizes[:1], self.values, *self.sizes[1:])
 
 
 def _default_step(fmu: _Fmu) -> float | None:
