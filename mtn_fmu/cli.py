@@ -406,7 +406,11 @@ def _fmu_structure(path: Path):
         raise UsageError(f"{path} is not a valid FMU: {exc}") from exc
     options = {
         o.get("name"): o.get("value")
-        for o in root.iterfind(".//VendorAnnotations/Tool[@name='mtn-fmu']/BuildOptions/Option")
+        for where in (
+            ".//VendorAnnotations/Tool[@name='mtn-fmu']",  # FMI 2.0
+            ".//Annotations/Annotation[@type='mtn-fmu']",  # FMI 3.0
+        )
+        for o in root.iterfind(f"{where}/BuildOptions/Option")
     }
     if not options:
         raise UsageError(f"{path} was not built by mtn-fmu (no BuildOptions): give its parameters")

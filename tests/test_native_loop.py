@@ -443,3 +443,14 @@ def test_cli_cosim_loop_option_and_fmi3_plant(fmus, built_fmus, tmp_path, capsys
     args = ["cosim", "--controller", str(built_fmus[0]), "--plant", str(built_fmus[1])]
     assert main([*args, "--stop-time", "0.01", "--csv", "", "--plot", "", "--loop", "native"]) == 2
     assert "PythonFMU" in capsys.readouterr().err
+
+
+def test_cli_margins_with_fmi3_fmus(fmus, tmp_path, capsys):
+    from mtn_fmu.cli import main
+
+    args = ["margins", "--quick", "--controller", str(fmus[("c", 3)])]
+    args += ["--plant", str(fmus[("p", 3)]), "--output-dir", str(tmp_path), "--no-progress"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "52 runs" in out and "every run meets its targets" in out
+    assert (tmp_path / "margins.csv").is_file()
