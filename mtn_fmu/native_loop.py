@@ -17,6 +17,7 @@ a Dask worker on another machine) loads it itself, compiling it when its cache h
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import hashlib
 import os
@@ -195,11 +196,16 @@ def library_path(build: bool = True) -> Path:
             folder = Path(tempfile.mkdtemp(prefix=".build-", dir=path.parent))
         except OSError:  # a read-only cache: this process's own copy
             folder = Path(tempfile.mkdtemp(prefix="mtn-fmu-loop-"))
+            atexit.register(shutil.rmtree, folder, True)
             path = folder / path.name
         try:
             built = compile_loop_library(folder / path.name, target, compiler)
             if built != path:
-                os.replace(built, path)  # atomic: parallel workers may compile at once
+                try:
+                    os.replace(built, path)  # atomic: parallel workers may compile at once
+                except OSError:
+                    if not path.is_file():  # else another process's copy is in place
+                        raise
         finally:
             if folder != path.parent:
                 shutil.rmtree(folder, ignore_errors=True)

@@ -313,6 +313,16 @@ def test_library_compiled_once_into_the_cache(tmp_path, monkeypatch):
     path = Path(out.stdout.strip())
     assert path.parent == tmp_path / "cache" and path.is_file()
     assert [p.name for p in path.parent.iterdir()] == [path.name]  # no leftovers
+    # a cache that cannot be made (under a file): the process compiles a copy of its own
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    env["MTN_FMU_CACHE"] = str(blocker / "cache")
+    own = "from mtn_fmu.native_loop import load_library\nprint(load_library()._name)\n"
+    out = subprocess.run(
+        [sys.executable, "-c", own], env=env, capture_output=True, text=True, check=True
+    )
+    assert Path(out.stdout.strip()).name == path.name
+    assert not Path(out.stdout.strip()).exists()  # removed at the process's exit
     monkeypatch.setenv("MTN_FMU_CACHE", str(tmp_path / "empty"))
     with pytest.raises(LoopUnavailableError, match="not compiled yet"):
         library_path(build=False)
