@@ -57,7 +57,8 @@ class CosimulationError(RuntimeError):
 @dataclass(frozen=True)
 class CosimulationResult(SignalResult):
     """Recorded signals at every communication point (a structured array) and the FMU log;
-    ``output_column`` is the first plant-to-controller signal."""
+    ``output_column`` is the first plant-to-controller signal; ``loop`` is where the loop
+    ran, ``"python"`` or ``"native"`` (:func:`cosimulate`'s ``loop``)."""
 
     log: tuple[str, ...] = ()
     loop: str = "python"
