@@ -117,6 +117,12 @@ def cmd_build(args: argparse.Namespace) -> int:
             return EXIT_FAILED
         for path in paths:
             print(path)
+        from mtn_fmu.native_loop import LoopUnavailableError, library_path
+
+        try:  # cosimulate's native loop, compiled once into the cache
+            print(f"mtn-fmu build: cosimulate's native loop: {library_path()}", file=sys.stderr)
+        except LoopUnavailableError as exc:
+            print(f"mtn-fmu build: {exc}", file=sys.stderr)
     elif args.native:
         print(
             f"mtn-fmu build: no native FMU for approximator {structure.approximator!r} "
@@ -201,6 +207,7 @@ def _default_fmu(given: str | None, identifier: str) -> Path:
 
 def cmd_cosim(args: argparse.Namespace) -> int:
     from mtn_fmu.cosim import CosimulationError, cosimulate
+    from mtn_fmu.native_loop import LoopUnavailableError
 
     controller = _default_fmu(args.controller, "MTNController")
     plant = _default_fmu(args.plant, "HydraulicServo")
@@ -233,7 +240,10 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             controller_parameters=ctrl_params,
             plant_parameters=plant_params,
             debug_logging=args.debug_logging,
+            loop=args.loop,
         )
+    except LoopUnavailableError as exc:
+        raise UsageError(str(exc)) from exc
     except CosimulationError as exc:
         print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
         if exc.partial is not None and args.csv:
@@ -418,7 +428,11 @@ def _fmu_structure(path: Path):
         raise UsageError(f"{path} is not a valid FMU: {exc}") from exc
     options = {
         o.get("name"): o.get("value")
-        for o in root.iterfind(".//VendorAnnotations/Tool[@name='mtn-fmu']/BuildOptions/Option")
+        for where in (
+            ".//VendorAnnotations/Tool[@name='mtn-fmu']",  # FMI 2.0
+            ".//Annotations/Annotation[@type='mtn-fmu']",  # FMI 3.0
+        )
+        for o in root.iterfind(f"{where}/BuildOptions/Option")
     }
     if not options:
         raise UsageError(f"{path} was not built by mtn-fmu (no BuildOptions): give its parameters")
@@ -639,6 +653,13 @@ def build_parser() -> argparse.ArgumentParser:
         "at t = 0 as the controller's start value, so that libcosim loads it)",
     )
     c.add_argument("--debug-logging", action="store_true", help="FMU debug logging on")
+    c.add_argument(
+        "--loop",
+        choices=("auto", "python", "native"),
+        default="auto",
+        help="where the communication loop runs: in C when both FMUs are native (auto, "
+        "the default), or forced; the same numbers either way",
+    )
     c.set_defaults(func=cmd_cosim)
 
     d = sub.add_parser("docs", help="write the FMU variable tables as Markdown")
