@@ -49,7 +49,7 @@ AGREEMENT_TESTS = ("tests/test_native_fmu.py",)
 WINE_TESTS = ("tests/test_windows.py",)
 #: Selects the agreement tests of those files (the rest of them is not about agreement).
 AGREEMENT_FILTER = (
-    "agree or back_to_back or like_the or several_samples or retune or continues_from or "
+    "agree or back_to_back or like_the or finer_communication_step or retune or continues_from or "
     "smallest_and_largest or other_order or closed_loops or windows_metrics"
 )
 

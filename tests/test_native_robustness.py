@@ -279,7 +279,7 @@ def _limit_message(h: float, t: float = 0.0) -> str:
 
 #: test_native_fmu.py's tests run against the sanitised FMUs: back to back with the Python
 #: core, the C host, FMU states, the plant, refused steps
-SANITIZED_SELECTION = "back_to_back or host or state or plant_steps or several_samples"
+SANITIZED_SELECTION = "back_to_back or host or state or plant_steps or finer_communication_step"
 
 
 @pytest.mark.slow
