@@ -23,7 +23,7 @@ import shutil
 import sys
 import tempfile
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -36,9 +36,11 @@ __all__ = [
     "C_SOURCE_DIR",
     "EXAMPLE_PLANTS",
     "ExamplePlant",
+    "Linearisation",
     "build_c_fmu",
     "build_example_plant",
     "build_example_plants",
+    "linearisation",
     "model_identifier",
     "parameter_defaults",
 ]
@@ -87,6 +89,15 @@ class ExamplePlant:
     nominal_output: float  #: the operating point of ``input_gain``
     #: ``B_n(parameters, y)`` at rest at output ``y``
     gain: Callable[[Mapping[str, float], float], float] = field(repr=False)
+    #: the model's right-hand side ``f(parameters, x, u)`` (a transcription of ``model.c``)
+    #: and its rest state and input at output ``y``: for :func:`linearisation`
+    rhs: Callable[[Mapping[str, float], Sequence[float], float], list[float]] | None = field(
+        default=None, repr=False
+    )
+    rest: Callable[[Mapping[str, float], float], tuple[list[float], float]] | None = field(
+        default=None, repr=False
+    )
+    one_sided: bool = False  #: the input acts only within ``u_limits`` (clipped by the FMU)
 
     @property
     def source_dir(self) -> Path:
@@ -151,6 +162,126 @@ def _pendulum_gain(p: Mapping[str, float], y: float) -> float:
     return p["k_t"] / (pendulum_inertia(p) * p["L_m"])
 
 
+STEFAN_BOLTZMANN = 5.670374419e-8  #: W/(m^2 K^4), as in ``thermal_oven/model.c``
+
+
+def _oven_loss(p: Mapping[str, float], temperature: float) -> float:
+    """Heat lost by the chamber at ``temperature`` [W]: walls and radiation."""
+    k_rad = p["emissivity"] * STEFAN_BOLTZMANN * p["area"]
+    tk, ta = temperature + 273.15, p["T_amb"] + 273.15
+    return p["k_loss"] * (temperature - p["T_amb"]) + k_rad * (tk**4 - ta**4)
+
+
+def _oven_rhs(p: Mapping[str, float], x: Sequence[float], u: float) -> list[float]:
+    power = min(max(u, 0.0), p["P_max"])
+    to_chamber = p["k_e"] * (x[1] - x[0])
+    return [(to_chamber - _oven_loss(p, x[0])) / p["C"], (power - to_chamber) / p["C_e"]]
+
+
+def _oven_rest(p: Mapping[str, float], y: float) -> tuple[list[float], float]:
+    loss = _oven_loss(p, y)
+    return [y, y + loss / p["k_e"]], loss
+
+
+def _oven_gain(p: Mapping[str, float], y: float) -> float:
+    # B_2 = k_e / (C C_e), the same everywhere
+    del y
+    return p["k_e"] / (p["C"] * p["C_e"])
+
+
+def _arm_torque_gain(p: Mapping[str, float], angle: float) -> float:
+    return p["k_t"] * (1.0 + p["k_var"] * math.sin(angle))
+
+
+def _arm_rhs(p: Mapping[str, float], x: Sequence[float], u: float) -> list[float]:
+    k = _arm_torque_gain(p, x[0])
+    n = p["mass"] * p["G"] * p["l_c"]
+    return [
+        x[1],
+        (k * x[2] - p["b"] * x[1] - n * math.sin(x[0])) / p["J"],
+        (u - p["R"] * x[2] - k * x[1]) / p["L"],
+    ]
+
+
+def _arm_rest(p: Mapping[str, float], y: float) -> tuple[list[float], float]:
+    current = p["mass"] * p["G"] * p["l_c"] * math.sin(y) / _arm_torque_gain(p, y)
+    return [y, 0.0, current], p["R"] * current
+
+
+def _arm_gain(p: Mapping[str, float], y: float) -> float:
+    return _arm_torque_gain(p, y) / (p["J"] * p["L"])
+
+
+def _tank_area(p: Mapping[str, float], level: float) -> float:
+    return math.pi * (p["r_0"] + p["slope"] * max(level, 0.0)) ** 2
+
+
+def _tank_rhs(p: Mapping[str, float], x: Sequence[float], u: float) -> list[float]:
+    h = max(x[0], 0.0)
+    outflow = p["c_out"] * math.sqrt(h)
+    return [(x[1] + p["q_supply"] - outflow) / _tank_area(p, h), (p["K_p"] * u - x[1]) / p["tau_p"]]
+
+
+def _tank_rest(p: Mapping[str, float], y: float) -> tuple[list[float], float]:
+    flow = p["c_out"] * math.sqrt(y) - p["q_supply"]
+    return [y, flow], flow / p["K_p"]
+
+
+def _tank_gain(p: Mapping[str, float], y: float) -> float:
+    return p["K_p"] / (p["tau_p"] * _tank_area(p, y))
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """A plant linearised at rest at an output: the chain form (7) of the linear model."""
+
+    output: float
+    input: float  #: the input that holds the plant there
+    input_gain: float  #: ``B_n = C A^(n-1) B``
+    poles: tuple[complex, ...]  #: the eigenvalues of ``A`` [1/s]
+
+
+def linearisation(
+    name: str, output: float, parameters: Mapping[str, float] | None = None
+) -> Linearisation:
+    """The true linearisation of the example plant ``name`` at rest at ``output`` (a
+    numerical Jacobian of its right-hand side, central differences), for the plants that
+    carry a transcription of their model (``rhs``).
+
+    Raises
+    ------
+    ValueError
+        The plant has no transcription of its model.
+    """
+    import numpy as np
+
+    plant = EXAMPLE_PLANTS[name]
+    if plant.rhs is None or plant.rest is None:
+        raise ValueError(f"the example plant {name!r} carries no transcription of its model")
+    p = dict(plant.parameters if parameters is None else parameters)
+    x0, u0 = plant.rest(p, output)
+    n = len(x0)
+    a = np.zeros((n, n))
+    b = np.zeros(n)
+    for j in range(n):
+        step = 1e-6 * max(1.0, abs(x0[j]))
+        up, down = list(x0), list(x0)
+        up[j] += step
+        down[j] -= step
+        a[:, j] = (np.array(plant.rhs(p, up, u0)) - np.array(plant.rhs(p, down, u0))) / (2 * step)
+    # forward in u: at a one-sided input's lower end (the oven at rest) the clip is below
+    du = 1e-6 * max(1.0, abs(u0))
+    b[:] = (np.array(plant.rhs(p, x0, u0 + du)) - np.array(plant.rhs(p, x0, u0))) / du
+    c = np.zeros(n)
+    c[0] = 1.0
+    row = c
+    for _ in range(plant.order - 1):
+        row = row @ a
+    return Linearisation(
+        output, u0, float(row @ b), tuple(complex(z) for z in np.linalg.eigvals(a))
+    )
+
+
 #: The example plants by name. ``B_n`` (``input_gain``) spans 0.27 to 3.8e4 here; with the
 #: hydraulic plant's 3.16e6 the input gains cover more than 7 decades.
 EXAMPLE_PLANTS: Mapping[str, ExamplePlant] = MappingProxyType(
@@ -195,6 +326,55 @@ EXAMPLE_PLANTS: Mapping[str, ExamplePlant] = MappingProxyType(
                 operating_range=(-0.2, 0.2),
                 nominal_output=0.0,
                 gain=_pendulum_gain,
+            ),
+            ExamplePlant(
+                name="thermal_oven",
+                description=(
+                    "electric oven: element and chamber heat capacities, wall and radiation "
+                    "losses; heater power in [0, P_max], starts at the ambient 20 degC; n = 2"
+                ),
+                input="power",
+                output="temperature",
+                order=2,
+                u_limits=(0.0, 2000.0),
+                operating_range=(20.0, 120.0),
+                nominal_output=80.0,
+                gain=_oven_gain,
+                rhs=_oven_rhs,
+                rest=_oven_rest,
+                one_sided=True,
+            ),
+            ExamplePlant(
+                name="gravity_arm",
+                description=(
+                    "arm lifted against gravity by a geared DC motor through a linkage of "
+                    "angle-dependent torque ratio; n = 3"
+                ),
+                input="voltage",
+                output="angle",
+                order=3,
+                u_limits=(-24.0, 24.0),
+                operating_range=(0.0, 1.4),
+                nominal_output=1.0,
+                gain=_arm_gain,
+                rhs=_arm_rhs,
+                rest=_arm_rest,
+            ),
+            ExamplePlant(
+                name="conical_tank",
+                description=(
+                    "conical tank, reversible pump against a supply and a free outlet: the "
+                    "input gain falls 2.7 times from 0.25 to 1.05 m; n = 2"
+                ),
+                input="pump_voltage",
+                output="level",
+                order=2,
+                u_limits=(-10.0, 10.0),
+                operating_range=(0.25, 1.05),
+                nominal_output=0.25,
+                gain=_tank_gain,
+                rhs=_tank_rhs,
+                rest=_tank_rest,
             ),
         )
     }

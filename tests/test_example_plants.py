@@ -4,8 +4,8 @@ Each FMU is checked against an independent reference written here from its READM
 equations, integrated over every held interval by SciPy's ``solve_ivp`` (DOP853, rtol 1e-12):
 the motor-driven link against the project's Python plant ``motor_driven_link`` itself; the
 actuator arm against a model that takes its torque from the anchor positions (a cross
-product), not from the moment-arm formula of the C code; the pendulum against its three
-equations.
+product), not from the moment-arm formula of the C code; the pendulum, the oven, the gravity
+arm and the conical tank against their READMEs' equations.
 
 Measured (gcc 12.2, x86-64, SciPy 1.17), largest error over the run relative to the largest
 value of each state (asserted: 1e-12), the input held over 1 ms:
@@ -16,6 +16,12 @@ value of each state (asserted: 1e-12), the input held over 1 ms:
   6.0e-15 (actuator length);
 * ``pendulum_motor``, ``voltage = 0.2 sin 20t`` from ``theta0 = 0.01`` for 0.5 s: 1.1e-14,
   1.8e-14, 5.2e-14 (angle, rate, current).
+* ``thermal_oven``, ``power = 1000 + 1500 sin 0.01t`` (clipped by the heater) held over 1 s
+  for 1200 s: 3.9e-15, 2.9e-15 (chamber, element);
+* ``gravity_arm``, ``voltage = 8 + 3 sin 4t`` for 2 s: 2.7e-15, 1.1e-14, 1.0e-13 (angle, rate,
+  current);
+* ``conical_tank``, ``pump_voltage = 5 + 3 sin 0.2t`` held over 10 ms for 60 s: 8.3e-15,
+  3.2e-14 (level, flow).
 
 The motor link against ``motor_driven_link`` stepped alongside: 7.1e-15 rad, 4.3e-14 rad/s,
 1.3e-14 A. Each held interval in 2 doSteps: bit for bit the same (the same RK4 sub-steps);
@@ -120,10 +126,59 @@ def pendulum_rhs(p: Mapping[str, float]) -> Rhs:
     return rhs
 
 
+def oven_rhs(p: Mapping[str, float]) -> Rhs:
+    """The oven of its README: two heat capacities, walls and radiation, a clipped heater."""
+    sigma = 5.670374419e-8
+
+    def rhs(t: float, x: NDArray[np.float64], power: float) -> NDArray[np.float64]:
+        chamber, element = x
+        heat = float(np.clip(power, 0.0, p["P_max"]))
+        radiation = (
+            p["emissivity"]
+            * sigma
+            * p["area"]
+            * ((chamber + 273.15) ** 4 - (p["T_amb"] + 273.15) ** 4)
+        )
+        flow = p["k_e"] * (element - chamber)
+        loss = p["k_loss"] * (chamber - p["T_amb"]) + radiation
+        return np.array([(flow - loss) / p["C"], (heat - flow) / p["C_e"]])
+
+    return rhs
+
+
+def gravity_arm_rhs(p: Mapping[str, float]) -> Rhs:
+    """The arm of its README: gravity and the linkage's torque ratio k(q)."""
+
+    def rhs(t: float, x: NDArray[np.float64], voltage: float) -> NDArray[np.float64]:
+        q, w, i = x
+        k = p["k_t"] * (1 + p["k_var"] * math.sin(q))
+        torque = k * i - p["b"] * w - p["mass"] * p["G"] * p["l_c"] * math.sin(q)
+        return np.array([w, torque / p["J"], (voltage - p["R"] * i - k * w) / p["L"]])
+
+    return rhs
+
+
+def tank_rhs(p: Mapping[str, float]) -> Rhs:
+    """The conical tank of its README: Torricelli's outlet, a pump lag."""
+
+    def rhs(t: float, x: NDArray[np.float64], voltage: float) -> NDArray[np.float64]:
+        level, flow = max(x[0], 0.0), x[1]
+        area = math.pi * (p["r_0"] + p["slope"] * level) ** 2
+        out = p["c_out"] * math.sqrt(level)
+        return np.array(
+            [(flow + p["q_supply"] - out) / area, (p["K_p"] * voltage - flow) / p["tau_p"]]
+        )
+
+    return rhs
+
+
 REFERENCES: dict[str, Callable[[Mapping[str, float]], Rhs]] = {
     "motor_link": motor_link_rhs,
     "n2_nonlinear": arm_rhs,
     "pendulum_motor": pendulum_rhs,
+    "thermal_oven": oven_rhs,
+    "gravity_arm": gravity_arm_rhs,
+    "conical_tank": tank_rhs,
 }
 
 #: The states' start parameters and the outputs that show the states, per plant.
@@ -131,11 +186,17 @@ START_NAMES = {
     "motor_link": ("angle_0", "rate_0", "current_0"),
     "n2_nonlinear": ("joint_angle_start", "joint_rate_start"),
     "pendulum_motor": ("theta0", "omega0", "i0"),
+    "thermal_oven": ("temperature_0", "element_temperature_0"),
+    "gravity_arm": ("angle_0", "rate_0", "current_0"),
+    "conical_tank": ("level_0", "pump_flow_0"),
 }
 STATE_OUTPUTS = {
     "motor_link": ("angle", "rate", "current"),
     "n2_nonlinear": ("joint_angle", "joint_rate"),
     "pendulum_motor": ("angle", "rate", "current"),
+    "thermal_oven": ("temperature", "element_temperature"),
+    "gravity_arm": ("angle", "rate", "current"),
+    "conical_tank": ("level", "pump_flow"),
 }
 
 #: Open-loop experiments: start values, the input as a function of time, hold, length.
@@ -143,6 +204,15 @@ EXPERIMENTS: dict[str, tuple[dict[str, float], Callable[[NDArray], NDArray], flo
     "motor_link": ({}, lambda t: 6.0 + 2.0 * np.sin(5.0 * t), 1e-3, 1.0),
     "n2_nonlinear": ({}, lambda t: 35.0 + 15.0 * np.sin(3.0 * t), 1e-3, 2.0),
     "pendulum_motor": ({"theta0": 0.01}, lambda t: 0.2 * np.sin(20.0 * t), 1e-3, 0.5),
+    # the oven's heater is driven past both ends of its range (clipped to 0 .. 2000 W)
+    "thermal_oven": (
+        {"temperature_0": 20.0, "element_temperature_0": 20.0},
+        lambda t: 1000.0 + 1500.0 * np.sin(0.01 * t),
+        1.0,
+        1200.0,
+    ),
+    "gravity_arm": ({}, lambda t: 8.0 + 3.0 * np.sin(4.0 * t), 1e-3, 2.0),
+    "conical_tank": ({"level_0": 0.25}, lambda t: 5.0 + 3.0 * np.sin(0.2 * t), 1e-2, 60.0),
 }
 
 
@@ -169,13 +239,14 @@ def rel_err(actual: NDArray[np.float64], expected: NDArray[np.float64]) -> float
 def chain_input_gain(rhs: Rhs, x: NDArray[np.float64], u: float, n: int) -> float:
     """``B_n = d(dz_n/dt)/du`` at ``(x, u)`` by finite differences of the reference model.
 
-    ``z_n`` is ``x_n`` for ``n = 2`` and ``dx_2/dt`` for ``n = 3`` (it does not depend on
-    ``u``); ``dz_n/dt`` is its derivative along the flow, by a central difference along
-    ``dx/dt``. ``dz_n/dt`` is affine in ``u``, so the difference in ``u`` is exact.
+    ``z_n`` is ``dx_1/dt`` for ``n = 2`` and ``dx_2/dt`` for ``n = 3`` (``x_2 = dx_1/dt``
+    there; neither depends on ``u``); ``dz_n/dt`` is its derivative along the flow, by a
+    central difference along ``dx/dt``. ``dz_n/dt`` is affine in ``u``, so the difference in
+    ``u`` is exact (inside the oven's heater range).
     """
 
     def z_n(state: NDArray[np.float64]) -> float:
-        return float(state[1] if n == 2 else rhs(0.0, state, 0.0)[1])
+        return float(rhs(0.0, state, 0.0)[0] if n == 2 else rhs(0.0, state, 0.0)[1])
 
     def dz_n(v: float) -> float:
         flow = rhs(0.0, x, v)
@@ -283,6 +354,10 @@ def rest_point(name: str) -> tuple[NDArray[np.float64], float]:
     """
     spec = EXAMPLE_PLANTS[name]
     rhs = REFERENCES[name](spec.parameters)
+    if spec.rest is not None:  # the newer plants say where they rest; checked here
+        state, u = spec.rest(spec.parameters, spec.nominal_output)
+        np.testing.assert_allclose(rhs(0.0, np.array(state), u), 0.0, atol=1e-12)
+        return np.array(state), float(u)
     x = np.zeros(spec.order)
     x[0] = spec.nominal_output
     last = np.zeros(spec.order)
@@ -360,7 +435,16 @@ def test_declared_fmi_features(descriptions: dict[str, ModelDescription]) -> Non
     noise = {v.name: v for v in descriptions["n2_nonlinear"].modelVariables}
     assert float(noise["noise_std"].start) == 0.0 and noise["noise_seed"].type == "Integer"
     steps = {n: float(md.defaultExperiment.stepSize) for n, md in descriptions.items()}
-    assert steps == {"motor_link": 1e-3, "n2_nonlinear": 1e-3, "pendulum_motor": 1e-4}
+    assert steps == {
+        "motor_link": 1e-3,
+        "n2_nonlinear": 1e-3,
+        "pendulum_motor": 1e-4,
+        "thermal_oven": 0.5,
+        "gravity_arm": 1e-3,
+        "conical_tank": 1e-2,
+    }
+    for name in ("thermal_oven", "gravity_arm", "conical_tank"):  # the new ones: no state
+        assert not cs[name].canGetAndSetFMUstate and not cs[name].canSerializeFMUstate
 
 
 def test_build_errors_are_clear(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -473,7 +557,7 @@ def test_motor_link_agrees_with_the_python_plant(plant_fmus: dict[str, Path]) ->
 @pytest.mark.parametrize("name", ALL)
 def test_results_depend_on_the_step_only_through_the_hold(make, name: str) -> None:
     _, signal, h, _ = EXPERIMENTS[name]
-    u = signal(h * np.arange(round(0.4 / h)))
+    u = signal(h * np.arange(max(round(0.4 / h), 40)))
     runs = {}
     for substeps in (1, 2, 3):
         plant = make(name)
@@ -550,6 +634,48 @@ def test_the_other_plants_are_open_loop_stable() -> None:
     assert arm == [pytest.approx(-19.7219, rel=1e-5), pytest.approx(-0.444770, rel=1e-5)]
 
 
+def test_new_plants_linearisations_are_the_readmes() -> None:
+    """``linearisation`` (the Jacobian of the registry's transcription) at the READMEs'
+    points: ``B_n`` equals the analytic gain and the independent reference's; the poles."""
+    from plant_models.c_plants import linearisation
+
+    table = {
+        "thermal_oven": (80.0, 905.277, 4e-6, [-0.0290, -0.00221]),
+        "gravity_arm": (1.0, 9.26410, 167.0735, [-47.660, -1.2948, -1.2948]),
+        "conical_tank": (1.05, 5.24695, 0.0134654, [-2.0, -0.032852]),
+    }
+    for name, (y, u, gain, poles) in table.items():
+        spec = EXAMPLE_PLANTS[name]
+        lin = linearisation(name, y)
+        assert lin.input == pytest.approx(u, rel=1e-5), name
+        assert lin.input_gain == pytest.approx(gain, rel=1e-5), name
+        assert lin.input_gain == pytest.approx(spec.gain(spec.parameters, y), rel=1e-7)
+        x, _ = spec.rest(spec.parameters, y)
+        reference = chain_input_gain(REFERENCES[name](spec.parameters), np.array(x), u, spec.order)
+        assert reference == pytest.approx(lin.input_gain, rel=1e-7), name
+        assert sorted(p.real for p in lin.poles) == [pytest.approx(p, rel=2e-3) for p in poles]
+    # the oven at rest at 20 degC sits on its input's lower end: the gain is the heater's
+    assert linearisation("thermal_oven", 20.0).input_gain == pytest.approx(4e-6, rel=1e-6)
+    # the tank's gain falls 2.69 times over its move; the arm's resonance drops to 3.73 rad/s
+    tank = [linearisation("conical_tank", h).input_gain for h in (0.25, 1.05)]
+    assert tank[0] / tank[1] == pytest.approx(2.6896, rel=1e-4)
+    arm = max(p.imag for p in linearisation("gravity_arm", 1.0).poles)
+    assert arm == pytest.approx(3.7315, rel=1e-4)
+
+
+@pytest.mark.parametrize("name", ["thermal_oven", "gravity_arm", "conical_tank"])
+def test_the_rest_input_holds_the_fmu(make, name: str) -> None:
+    """Started at the registry's rest state for the nominal output, with its input held,
+    the FMU stays there (for 200 steps: 100 s of the oven, 0.2 s of the arm, 2 s of the tank)."""
+    spec = EXAMPLE_PLANTS[name]
+    x, u = spec.rest(spec.parameters, spec.nominal_output)
+    h = EXPERIMENTS[name][2]
+    plant = make(name)
+    plant.initialize(**dict(zip(START_NAMES[name], x, strict=True)))
+    run = plant.run(np.full(200, u), h)
+    np.testing.assert_allclose(run[-1][: len(x)], x, rtol=1e-9, atol=1e-12)
+
+
 # ----------------------------------------------------------------------------------------
 # 3. FMI behaviour: bad input, reset, FMU states, noise
 # ----------------------------------------------------------------------------------------
@@ -590,6 +716,13 @@ BAD_PARAMETERS = [
     ("n2_nonlinear", {"noise_std": -1e-3}, "parameter noise_std must be finite and >= 0"),
     ("pendulum_motor", {"R_m": -7.5}, "parameter R_m must be finite and > 0"),
     ("pendulum_motor", {"theta0": math.nan}, "parameter theta0 must be finite"),
+    ("thermal_oven", {"k_e": 0.0}, "parameter k_e must be finite and > 0"),
+    ("thermal_oven", {"T_amb": math.nan}, "parameter T_amb must be finite, got"),
+    ("thermal_oven", {"emissivity": 1.5}, "emissivity must be <= 1"),
+    ("gravity_arm", {"L": -0.05}, "parameter L must be finite and > 0"),
+    ("gravity_arm", {"k_var": 1.0}, "k_var must be < 1"),
+    ("conical_tank", {"tau_p": 0.0}, "parameter tau_p must be finite and > 0"),
+    ("conical_tank", {"level_0": math.inf}, "parameter level_0 must be finite"),
 ]  # fmt: skip
 
 
@@ -623,8 +756,9 @@ def test_reset_repeats_the_run(make, name: str) -> None:
     np.testing.assert_array_equal(plant.run(u, h), first)
 
 
-def test_motor_link_has_no_fmu_state(make) -> None:
-    plant = make("motor_link")
+@pytest.mark.parametrize("name", ["motor_link", "thermal_oven", "gravity_arm", "conical_tank"])
+def test_plants_without_fmu_state(make, name: str) -> None:
+    plant = make(name)
     plant.initialize()
     with pytest.raises(FMICallException):
         plant.slave.getFMUstate()
@@ -769,13 +903,13 @@ def test_loads_and_steps_in_the_cosimulation_runner(
         built_fmus[0],
         plant_fmus[name],
         StepReference(spec.nominal_output or 0.1),
-        stop_time=0.02,
+        stop_time=max(0.02, 10 * h),
         step_size=h,
         plant_to_controller={spec.output: "y"},
         controller_to_plant={"u": spec.input},
     )
     assert isinstance(result, CosimulationResult)
-    assert len(result.time) == round(0.02 / h) + 1
+    assert len(result.time) == round(max(0.02, 10 * h) / h) + 1
     assert np.all(np.isfinite(result[spec.output])) and np.all(np.isfinite(result["u"]))
     assert np.max(np.abs(result[spec.output])) > 0  # the plant moved
     assert not [m for m in result.log if "[ERROR]" in m or "[DISCARD]" in m]
