@@ -210,6 +210,11 @@ class PlantRunner:
         self.instances = 0
         self._fmu: Any = None
         self._initial: Any = None
+        #: the least and largest input applied to the plant in any run (inside the range)
+        self.applied = (math.inf, -math.inf)
+        #: the samples run, over all experiments, and the runs
+        self.samples = 0
+        self.runs = 0
 
     def _instantiate(self) -> Any:
         from fmpy.fmi2 import FMU2Slave
@@ -240,9 +245,26 @@ class PlantRunner:
         self.instances += 1
         return fmu
 
-    def run(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
+    def run(
+        self,
+        u: NDArray[np.float64],
+        stop: Callable[[int, NDArray[np.float64]], bool] | None = None,
+    ) -> NDArray[np.float64]:
         """``y`` at the points ``0 .. len(u)``: ``u[k]`` held over ``[t_k, t_k+1)``. A run
-        that the plant refuses part way returns what it recorded, then NaN."""
+        that the plant refuses part way returns what it recorded, then NaN.
+
+        ``u`` is clipped to ``[u_min, u_max]`` (no experiment leaves the range; what was
+        applied is kept in :attr:`applied`). ``stop(k, y)``, asked every 64 samples with
+        the output so far (``y[:k + 1]``), ends the run early: the result is then
+        ``y[:k + 1]``."""
+        req = self.request
+        self.runs += 1
+        u = np.clip(np.asarray(u, dtype=float), req.u_min, req.u_max)
+        if len(u):
+            self.applied = (
+                min(self.applied[0], float(u.min())),
+                max(self.applied[1], float(u.max())),
+            )
         if self._fmu is None or self.restore == "instance":
             self.close()
             self._fmu = self._instantiate()
@@ -258,6 +280,9 @@ class PlantRunner:
                 fmu.setReal([self.vr_in], [float(value)])
                 fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
                 y[k + 1] = fmu.getReal([self.vr_out])[0]
+                self.samples += 1
+                if stop is not None and (k + 1) % 64 == 0 and stop(k + 1, y[: k + 2]):
+                    return y[: k + 2]
         except Exception:  # the plant refused a step (a diverging response): keep the record
             self.close()
         return y
@@ -310,11 +335,87 @@ class Findings:
     doublet_input: NDArray[np.float64] = field(default=None, repr=False, compare=False)
     response: NDArray[np.float64] = field(default=None, repr=False, compare=False)
     model_response: NDArray[np.float64] = field(default=None, repr=False, compare=False)
+    #: the step experiment that found the plant's time scale
+    step_test: StepTest | None = None
+    #: the move the design is for: ``--y-step``, or derived from the plant (``move_derived``)
+    move: float | None = None
+    move_derived: bool = False
+    #: where the doublets ran: one point at rest (an integrating or unstable plant), or two
+    #: points of the move (a plant that settles), each with its own model
+    points: tuple[OperatingPoint, ...] = ()
+    #: ``(y, u)``: inputs measured to hold the output there (the rest, the points)
+    holding: tuple[tuple[float, float], ...] = ()
+    #: the least and largest input any experiment applied
+    input_span: tuple[float, float] = (math.nan, math.nan)
+    #: how long the experiments ran in plant time, all together [s]
+    experiment_time: float = 0.0
 
     @property
     def unstable_rate(self) -> float:
         """The largest real part of the poles (0 if none is unstable)."""
         return max([p.real for p in self.poles if p.real > 0], default=0.0)
+
+    @property
+    def time_scale(self) -> float:
+        """The plant's time scale [s]: the step test's 63 % rise time (or the time to half
+        the move, for a plant that does not settle)."""
+        return self.step_test.rise_time if self.step_test is not None else math.nan
+
+    @property
+    def gain_spread(self) -> float:
+        """The largest over the least ``B_n`` of the operating points (1: one point)."""
+        gains = [p.input_gain for p in self.points if p.input_gain > 0]
+        return max(gains) / min(gains) if len(gains) > 1 else 1.0
+
+    def holding_input(self, y: float) -> float:
+        """The input that holds the output at ``y``: the measured pairs, interpolated (and
+        extrapolated) linearly; ``u_rest`` for a plant with no static equilibrium found."""
+        pairs = sorted(self.holding)
+        if len(pairs) < 2:
+            return self.u_rest if not pairs else pairs[0][1]
+        ys = [p[0] for p in pairs]
+        us = [p[1] for p in pairs]
+        if y <= ys[0]:
+            i = 0
+        elif y >= ys[-1]:
+            i = len(ys) - 2
+        else:
+            i = max(j for j in range(len(ys) - 1) if ys[j] <= y)
+        dy = ys[i + 1] - ys[i]
+        if dy == 0:
+            return us[i]
+        return us[i] + (us[i + 1] - us[i]) * (y - ys[i]) / dy
+
+
+@dataclass(frozen=True)
+class StepTest:
+    """The step experiment: an input step from rest, run until the output settles."""
+
+    amplitude: float  #: the input step
+    settled: bool  #: the output came to rest within the run
+    change: float  #: the output's change at the end (settled: its final value)
+    rise_time: float  #: to 63 % of the change (or to half the move limit) [s]
+    settle_time: float  #: last exit from a 5 % band around the final value [s]
+    length: float  #: of the run [s]
+
+    @property
+    def static_gain(self) -> float | None:
+        """``dy/du`` at rest, for a plant that settled."""
+        return self.change / self.amplitude if self.settled else None
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """The chain form identified around one operating point."""
+
+    output: float  #: the output where the doublets began
+    input: float  #: the input held there
+    order: int
+    input_gain: float
+    chain: tuple[float, ...]
+    poles: tuple[complex, ...]
+    fit_error: float
+    doublet: tuple[float, float]  #: amplitude, half-length [s]
 
 
 def _noise_std(y: NDArray[np.float64]) -> float:
@@ -460,43 +561,126 @@ def _lag(poles: Sequence[complex]) -> float:
 
 #: The longest experiment [samples] and the agreement of two successive ones that ends them.
 MAX_SAMPLES = 200_000
-MAX_SECONDS = 20.0
 AGREEMENT = 0.05
 
+#: The rest run [samples]: the output's noise and drift.
+REST_SAMPLES = 256
 
-def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
-    """Experiments and the identified chain form (see the module docstring).
+#: A settled output moves by less than this fraction of its change over the last third.
+SETTLED = 0.02
 
-    Doublets of :data:`DOUBLET` of the input range, ``+a`` then ``-a`` for ``T`` each, then
-    the rest input for ``4 T``; the difference from a run at the rest input alone is the
-    plant's response to the doublet (what drifts or is not at rest cancels, to first order).
-    ``T`` doubles until the response would exceed half the step (``y_step``; without one,
-    until two successive experiments give the same model: input gain within
-    :data:`AGREEMENT`, fit error below 5 %), or the run reaches :data:`MAX_SAMPLES`; the
-    last experiment within that is the one.
 
-    Raises
-    ------
-    TuneError
-        The plant does not respond to the doublets (no gain, or only noise).
-    """
+class SampleTimeTooShortError(Exception):
+    """The plant does not settle within :data:`MAX_SAMPLES`: a longer sample time is needed."""
+
+
+def _step_test(
+    runner: PlantRunner,
+    request: TuneRequest,
+    y0: float,
+    noise: float,
+    amplitude: float,
+    limit: float,
+) -> StepTest:
+    """Hold ``u_rest + amplitude`` from the initial state until the output settles (moves by
+    less than :data:`SETTLED` of its change over the last third of the run, the change well
+    above the noise), leaves ``limit`` away from ``y0``, or the run reaches
+    :data:`MAX_SAMPLES`."""
     h = runner.h
-    u0 = request.u_rest
-    amplitude = DOUBLET * (request.u_max - request.u_min) / 2.0
-    limit = 0.5 * request.y_step if request.y_step is not None else math.inf
-    orders = [request.order] if request.order is not None else [1, 2, 3, 4]
-    runs = 0
-    count = 4
+
+    def stop(k: int, y: NDArray[np.float64]) -> bool:
+        d = y - y0
+        if not np.all(np.isfinite(d)) or abs(d[-1]) > limit:
+            return True
+        if k < 256 or not abs(d[-1]) > 20.0 * noise:
+            return False
+        tail = d[2 * k // 3 :]
+        return float(np.max(tail) - np.min(tail)) < SETTLED * abs(d[-1])
+
+    y = runner.run(np.full(MAX_SAMPLES, request.u_rest + amplitude), stop)
+    d = y - y0
+    finite = d[np.isfinite(d)]
+    k = len(finite) - 1
+    change = float(finite[-1]) if k > 0 else 0.0
+    tail = finite[2 * k // 3 :] if k >= 256 else finite
+    settled = (
+        k >= 256
+        and abs(change) > 20.0 * noise
+        and abs(change) <= limit
+        and float(np.max(tail) - np.min(tail)) < SETTLED * abs(change)
+    )
+    if settled:
+        final = float(np.mean(finite[5 * k // 6 :]))
+        rise = h * float(np.argmax(np.abs(finite) >= 0.63 * abs(final)))
+        outside = np.nonzero(np.abs(finite - final) > 0.05 * abs(final))[0]
+        settle = h * float(outside[-1] + 1) if len(outside) else h
+        return StepTest(amplitude, True, final, max(rise, h), max(settle, rise, h), k * h)
+    reach = 0.5 * min(limit, float(np.max(np.abs(finite)))) if k > 0 else 0.0
+    rise = h * float(np.argmax(np.abs(finite) >= reach)) if reach > 0 else k * h
+    return StepTest(amplitude, False, change, max(rise, h), k * h, k * h)
+
+
+def _refine(
+    fit: tuple[int, tuple[float, ...], float, dict[int, float]],
+    d: NDArray[np.float64],
+    v: NDArray[np.float64],
+    count: int,
+    h: float,
+    fixed_order: bool,
+) -> tuple[int, tuple[float, ...], float, dict[int, float]]:
+    """The fitted chain form made usable: a stable real pole faster than the observer can
+    follow (0.25 / h) is a lag the loop need not model (one integrator less: the relative
+    degree at the loop's time scale); an unstable pole too slow to have shown in the
+    experiment is the static term a_1 left undetermined (fitted without it instead)."""
+    order, chain, gain, errors = fit
+    errors = dict(errors)
+    poles = _poles(chain)
+    lam = 4.0 / (count * h)
+    while not fixed_order and order > 1 and _lag(poles) > 0.25 / h:
+        order -= 1
+        chain, gain, errors[order] = _fit_chain(d, v, order, h, lam)
+        poles = _poles(chain)
+    length = len(v) * h
+    if any(0 < p.real < 0.2 / length for p in poles):
+        chain, gain, errors[order] = _fit_chain(d, v, order, h, lam, False)
+    return order, chain, gain, errors
+
+
+def _doublets(
+    runner: PlantRunner,
+    request: TuneRequest,
+    u_op: float,
+    lead: int,
+    amplitude: float,
+    limit: float,
+    orders: Sequence[int],
+    first: int,
+    longest: int,
+    noise: float,
+) -> tuple[Any, ...] | None:
+    """Doublets ``+a, -a`` of ``count`` samples each then ``u_op`` for ``4 count``, after
+    ``lead`` samples at ``u_op``; ``count`` doubles from ``first`` up to ``longest`` while the
+    response (the difference from a run at ``u_op`` alone) stays within ``limit``; without
+    a step to size them by, until two successive experiments agree. The last one within
+    that, as ``(base, v, d, count, fit)``, or ``None``."""
+    h = runner.h
+    count = first
+    total_max = lead + 6 * longest
+    base_all = runner.run(np.full(total_max, u_op)) if lead else None
     chosen: tuple[Any, ...] | None = None
     previous: tuple[Any, ...] | None = None
-    noise = 0.0
-    while 6 * count <= min(MAX_SAMPLES, MAX_SECONDS / h):
+    while count <= longest:
         total = 6 * count
-        base = runner.run(np.full(total, u0))
         v = _doublet(count, amplitude, total)
-        d = runner.run(u0 + v) - base
-        runs += 2
-        noise = max(noise, _noise_std(base))
+        if base_all is not None:
+            base = base_all[lead : lead + total + 1]
+            y = runner.run(np.concatenate([np.full(lead, u_op), u_op + v]))[lead:]
+        else:
+            base = runner.run(np.full(total, u_op))
+            y = runner.run(u_op + v)
+        if len(y) < len(base):  # refused part way: treated as leaving the range
+            break
+        d = y - base
         if not np.all(np.isfinite(d)) or float(np.max(np.abs(d))) > limit:
             break  # as large as it may get: the last one that was not is the experiment
         peak = float(np.max(np.abs(d)))
@@ -505,7 +689,7 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
             current = (base, v, d, count, fit)
             chosen = current
             # without a step to size them by, two experiments that agree end the series;
-            # with one, the largest within half of it is taken (the response then reaches
+            # with one, the largest within the limit is taken (the response then reaches
             # the speeds of a step, where a friction's slope at rest no longer rules)
             if previous is not None and request.y_step is None:
                 _, _, gain_a, err_a = previous[4]
@@ -515,44 +699,173 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
                     break
             previous = current
         count *= 2
-    if chosen is None:
-        raise TuneError(
-            f"the plant does not respond to input doublets of {amplitude:g} above its noise "
-            f"({noise:.3g}) before its output leaves half the step"
+    return chosen
+
+
+def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
+    """Experiments and the identified chain form (see the module docstring).
+
+    1. A run at the rest input: the output's noise and drift.
+    2. The **step test** (:func:`_step_test`): a step of :data:`DOUBLET` of the input's
+       room on its larger side (a one-sided range: into it), held until the output settles;
+       its rise time is the plant's time scale, and every later experiment is sized by it.
+       Without ``--y-step`` the move is derived here: for a plant that settles, the change
+       that a step of 80 % of the room holds, halved (or the first step's change if that
+       one does not settle); it is never below 1000 times the noise.
+    3. **Doublets** (:func:`_doublets`), ``+a, -a`` for ``T`` each, then ``4 T`` at the held
+       input; ``T`` doubles from the sample time until the response (the difference from a
+       run at the held input alone: what drifts cancels, to first order) reaches a quarter
+       of the move (half, around rest), or two experiments agree, up to twice the settling
+       time (four times the rise time, around rest). A plant that settles is identified at
+       **two points of the move**, a quarter and three quarters of the way, each reached by
+       holding the input the step test's static gain says for it for 1.5 settling times
+       (secant: the second from the first); the model of the design is their geometric mean
+       in ``B_n`` and mean in ``a_i``, the report gives the spread. An integrating or
+       unstable plant (it does not settle) is identified around its rest.
+
+    Every input stays inside ``[u_min, u_max]``: the runner clips, and the amplitudes fit
+    the room around the held input.
+
+    Raises
+    ------
+    TuneError
+        The plant does not respond to the doublets (no gain, or only noise).
+    SampleTimeTooShortError
+        The step test does not settle, and the output has not moved half its limit, within
+        :data:`MAX_SAMPLES` (a longer sample time is needed).
+    """
+    h = runner.h
+    u0 = request.u_rest
+    span = request.u_max - request.u_min
+    rest = runner.run(np.full(REST_SAMPLES, u0))
+    noise = _noise_std(rest)
+    y0 = float(rest[0])
+    orders = [request.order] if request.order is not None else [1, 2, 3, 4]
+    up, down = request.u_max - u0, u0 - request.u_min
+    room = max(up, down)
+    direction = 1.0 if up >= down else -1.0
+    move = request.y_step
+    limit = 2.0 * move if move is not None else math.inf
+    test = _step_test(runner, request, y0, noise, direction * DOUBLET * room, limit)
+    if (
+        not test.settled
+        and test.length >= MAX_SAMPLES * h
+        and not (abs(test.change) >= 0.5 * limit)
+    ):
+        if math.isinf(limit) and abs(test.change) > 20.0 * noise:
+            pass  # moving steadily without a limit to reach: integrating, sized by the run
+        else:
+            raise SampleTimeTooShortError(test.length)
+    derived = move is None
+    if derived and test.settled:
+        big = _step_test(runner, request, y0, noise, direction * 0.8 * room, math.inf)
+        held = big.change if big.settled else test.change
+        move = max(0.5 * abs(held), 1000.0 * noise)
+    holding: list[tuple[float, float]] = []
+    if abs(float(rest[-1]) - y0) <= max(20.0 * noise, 1e-9 * max(1.0, abs(y0))):
+        holding.append((y0, u0))
+    points: list[OperatingPoint] = []
+    chosen_first: tuple[Any, ...] | None = None
+    if test.settled and move is not None:
+        gain = test.static_gain or 1.0
+        lead = max(64, math.ceil(1.5 * test.settle_time / h))
+        first = max(4, 2 ** math.floor(math.log2(max(test.rise_time / (8.0 * h), 1.0))))
+        longest = max(first, min((MAX_SAMPLES - lead) // 6, math.ceil(2.0 * test.settle_time / h)))
+        known = (y0, u0)
+        margin = 0.1 * span
+        for fraction in (0.25, 0.75):
+            target = y0 + fraction * move
+            u_op = known[1] + (target - known[0]) / gain
+            u_op = min(max(u_op, request.u_min + margin), request.u_max - margin)
+            amplitude = min(
+                DOUBLET * span / 2.0, 0.8 * (u_op - request.u_min), 0.8 * (request.u_max - u_op)
+            )
+            found = _doublets(
+                runner,
+                request,
+                u_op,
+                lead,
+                amplitude,
+                0.25 * move,
+                [points[0].order] if points else orders,
+                first,
+                longest,
+                noise,
+            )
+            if found is None:
+                raise TuneError(
+                    f"the plant does not respond to input doublets of {amplitude:g} around "
+                    f"u = {u_op:.4g} above its noise ({noise:.3g})"
+                )
+            base, v, d, count, fit = found
+            order, chain, b, errors = _refine(
+                fit, d, v, count, h, bool(points) or request.order is not None
+            )
+            at = float(base[0])
+            points.append(
+                OperatingPoint(
+                    at, u_op, order, b, chain, _poles(chain), errors[order], (amplitude, count * h)
+                )
+            )
+            holding.append((float(base[-1]), u_op))
+            if chosen_first is None:
+                chosen_first = (base, v, d, count, (order, chain, b, errors))
+            # the next point from the secant through what was measured
+            if abs(float(base[-1]) - known[0]) > 20.0 * noise:
+                gain = (
+                    (float(base[-1]) - known[0]) / (u_op - known[1]) if u_op != known[1] else gain
+                )
+            known = (float(base[-1]), u_op)
+    else:
+        amplitude = DOUBLET * span / 2.0
+        amplitude = min(amplitude, 0.8 * up, 0.8 * down) if min(up, down) > 0 else amplitude
+        longest = max(4, min(MAX_SAMPLES // 6, math.ceil(4.0 * test.rise_time / h)))
+        half = 0.5 * move if move is not None else math.inf
+        found = _doublets(runner, request, u0, 0, amplitude, half, orders, 4, longest, noise)
+        if found is None:
+            raise TuneError(
+                f"the plant does not respond to input doublets of {amplitude:g} above its noise "
+                f"({noise:.3g}) before its output leaves half the step"
+            )
+        base, v, d, count, fit = found
+        order, chain, b, errors = _refine(fit, d, v, count, h, request.order is not None)
+        points.append(
+            OperatingPoint(
+                y0, u0, order, b, chain, _poles(chain), errors[order], (amplitude, count * h)
+            )
         )
-    base, v, d, count, (order, chain, gain, errors) = chosen
+        chosen_first = (base, v, d, count, (order, chain, b, errors))
+    base, v, d, count, (order, chain, gain, errors) = chosen_first
+    if len(points) > 1:
+        gains = [p.input_gain for p in points]
+        if all(g > 0 for g in gains):
+            gain = float(math.exp(np.mean(np.log(gains))))
+        chain = tuple(float(c) for c in np.mean([p.chain for p in points], axis=0))
     if not (math.isfinite(gain) and gain != 0):
         raise TuneError(f"the identified input gain is {gain!r}")
-    poles = _poles(chain)
-    lam = 4.0 / (count * h)
-    # a stable real pole faster than the observer can follow (0.25 / h) is a lag the loop
-    # need not model: one integrator less (the relative degree at the loop's time scale)
-    while request.order is None and order > 1 and _lag(poles) > 0.25 / h:
-        order -= 1
-        chain, gain, errors[order] = _fit_chain(d, v, order, h, lam)
-        poles = _poles(chain)
-    # an unstable pole too slow to have shown in the experiment is the static term a_1
-    # left undetermined: fit without it (a pole at the origin instead)
-    length = len(v) * h
-    if any(0 < p.real < 0.2 / length for p in poles):
-        chain, gain, errors[order] = _fit_chain(d, v, order, h, lam, False)
-        poles = _poles(chain)
     return Findings(
         sample_time=h,
-        y0=float(base[0]),
+        y0=y0,
         u_rest=u0,
         order=order,
         input_gain=gain,
         chain=chain,
-        poles=poles,
+        poles=_poles(chain),
         noise_std=noise,
         fit_error=errors,
-        doublet=(amplitude, count * h),
+        doublet=(points[0].doublet[0], count * h),
         restore=runner.restore,
-        runs=runs,
+        runs=runner.instances if runner.restore == "instance" else runner.runs,
         doublet_input=v,
         response=d,
         model_response=_chain_response(chain, gain, v, h),
+        step_test=test,
+        move=move,
+        move_derived=derived and move is not None,
+        points=tuple(points),
+        holding=tuple(holding),
+        input_span=runner.applied,
+        experiment_time=runner.samples * h,
     )
 
 
@@ -596,12 +909,27 @@ def _observer_bandwidth(findings: Findings, omega: float) -> float:
     return min(ratio * omega, 0.25 / findings.sample_time)
 
 
+def _prior(findings: Findings, y_step: float) -> tuple[float, ...]:
+    """The prior ``a_i / B_n`` of ``A_n/B_n ~ sum_i a_i z_i / B_n``: the identified chain,
+    except for a plant that settles, whose static term ``a_1`` is set so that the prior's
+    holding input, ``-a_1 y / B_n``, is the one measured at the middle of the move (the
+    prior has no constant term: the identified ``a_1`` describes deviations from an
+    operating point, not the output's absolute value)."""
+    b = findings.input_gain
+    chain = list(findings.chain)
+    middle = findings.y0 + 0.5 * y_step
+    if len(findings.holding) >= 2 and abs(middle) > 1e-12:
+        chain[0] = -b * findings.holding_input(middle) / middle
+    return tuple(a / b for a in chain)
+
+
 def _scaled(
     findings: Findings, omega: float, reference: float, y_step: float, request: TuneRequest
 ) -> MTNParameters:
     """The defaults scaled to the loop bandwidth ``omega``, the reference bandwidth
     ``reference`` and the identified plant (README, "Commissioning", the rules)."""
     n, b, h = findings.order, findings.input_gain, findings.sample_time
+    gains = [b, *(p.input_gain for p in findings.points if p.input_gain > 0)]
     s = omega / DEFAULT_BANDWIDTH
     defaults = MTNParameters()
     rate = defaults.scaling.rate * s
@@ -616,9 +944,10 @@ def _scaled(
             "estimator.gain": defaults.estimator.gain * s,
             "estimator.ell": defaults.estimator.ell * s,
             "estimator.inv_b_init": 1.0 / b,
-            "estimator.a_over_b_init": tuple(a / b for a in findings.chain),
-            "estimator.inv_b_min": 0.1 / b,
-            "estimator.inv_b_max": 10.0 / b,
+            "estimator.a_over_b_init": _prior(findings, y_step),
+            # the projection covers the operating points' spread of B_n, and x0.1 .. x10
+            "estimator.inv_b_min": 0.1 / max(gains),
+            "estimator.inv_b_max": 10.0 / min(gains),
             "control.Lambda": hurwitz_from_pole(n, omega),
             "control.u_min": request.u_min,
             "control.u_max": request.u_max,
@@ -698,8 +1027,10 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     Raises
     ------
     TuneInputError
+        The identified input gain is negative (the drive's sign is the user's).
+    TuneError
         The limits cannot hold the output, or no bandwidth both stabilises the plant and
-        fits the sample time.
+        fits the sample time, or the rules gave an invalid controller (exit code 1).
     """
     n, b, h = findings.order, findings.input_gain, findings.sample_time
     if not b > 0:
@@ -713,16 +1044,41 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     if bandwidth is not None:
         limits["check"] = bandwidth
     needed = UNSTABLE_MARGIN * findings.unstable_rate  # an unstable pole needs a faster loop
-    headroom = 0.5 * min(request.u_max - findings.u_rest, findings.u_rest - request.u_min)
     ratio = MTNParameters().reference.bandwidth / DEFAULT_BANDWIDTH
     peak = _prefilter_peak(n + 1, n)
     omega = min(limits.values())
-    y_step = request.y_step
+    y_step = request.y_step if request.y_step is not None else findings.move
+    # the input's room for the step's acceleration (above the input that holds the start)
+    # and its braking (below the one that holds the end): measured holding inputs
+    u_start = findings.holding_input(findings.y0)
+    headroom = 0.5 * min(request.u_max - u_start, u_start - request.u_min)
     if y_step is None:  # the largest step the input range allows at this bandwidth, halved
         y_step = 0.25 * headroom * b / (peak * (ratio * omega) ** n)
-    # the noise, measured or the check's (1e-4 of the step), whichever is larger: the
+    if len(findings.holding) >= 2:  # a plant that settles: the inputs measured to hold it
+        hold = findings.holding_input(findings.y0 + y_step)
+        how = "the measured holding inputs, extrapolated, give"
+    else:  # integrating or unstable: the identified model's input at rest there
+        hold = findings.u_rest - findings.chain[0] * y_step / b
+        how = "the identified model needs"
+    if not (request.u_min < hold < request.u_max):
+        raise TuneError(
+            f"the input range [{request.u_min:g}, {request.u_max:g}] cannot hold the output "
+            f"{y_step:g} away from {findings.y0:g} ({how} u = {hold:.4g}): ask for a smaller "
+            "--y-step or widen --u-min/--u-max"
+        )
+    headroom = 0.5 * min(request.u_max - u_start, hold - request.u_min)
+    if len(findings.holding) < 2:
+        headroom = 0.5 * min(request.u_max - u_start, u_start - request.u_min)
+    if not headroom > 0:
+        raise TuneError(
+            f"no input room for a step of {y_step:g} from {findings.y0:g}: the input holding "
+            f"the start is {u_start:.4g} and the end {hold:.4g} in [{request.u_min:g}, "
+            f"{request.u_max:g}]; widen the input range"
+        )
+    b_low = min([p.input_gain for p in findings.points if p.input_gain > 0], default=b)
+    # the measured noise (a small floor: quantisation of a noise-free FMU's output): the
     # largest bandwidth whose u ripple from it stays within NOISE_RIPPLE of the input range
-    sigma = max(findings.noise_std, CHECK_NOISE * y_step)
+    sigma = max(findings.noise_std, 1e-6 * y_step)
     allowed = NOISE_RIPPLE * (request.u_max - request.u_min) / 2.0
     top = omega
     while omega > needed and omega > 1e-3 * top:
@@ -733,22 +1089,19 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     if omega < top:
         limits["noise"] = omega
     omega = min(limits.values())
-    # the step's demand, with half the identified gain (the check's case x0.5)
-    reference = min(ratio * omega, (0.5 * headroom * b / (peak * y_step)) ** (1.0 / n))
-    # holding the output at the step: the identified model's input at rest there
-    hold = findings.u_rest - findings.chain[0] * y_step / b
-    if not (request.u_min < hold < request.u_max):
-        raise TuneInputError(
-            f"the input range [{request.u_min:g}, {request.u_max:g}] cannot hold the output "
-            f"{y_step:g} away from {findings.y0:g} (the identified model needs u = {hold:.4g})"
-        )
+    # the step's demand, with half the least identified gain (the check's case x0.5)
+    reference = min(ratio * omega, (0.5 * headroom * b_low / (peak * y_step)) ** (1.0 / n))
     if omega < needed:
         bound = min(limits, key=limits.__getitem__)
-        raise TuneInputError(
+        raise TuneError(
             f"the plant has an unstable pole at +{findings.unstable_rate:.3g} 1/s and needs a "
-            f"loop of at least {needed:.3g} rad/s, but the {bound} allows {omega:.3g} rad/s"
+            f"loop of at least {needed:.3g} rad/s, but the {bound} allows {omega:.3g} rad/s "
+            "(a shorter --sample-time, or less noise, would allow it)"
         )
-    params = _scaled(findings, omega, reference, y_step, request)
+    try:
+        params = _scaled(findings, omega, reference, y_step, request)
+    except ValueError as exc:  # an internal failure: not the user's input
+        raise TuneError(f"the design rules gave an invalid controller: {exc}") from exc
     return Design(ControllerStructure(n=n, t=1), params, omega, reference, y_step, limits)
 
 
@@ -769,26 +1122,85 @@ class CheckRun:
     trace: NDArray[np.void] | None = field(default=None, repr=False, compare=False)
 
 
-#: The longest check run (the sine's: twice that) [s].
-CHECK_LIMIT = 30.0
+#: The longest step run of the check, and the longest sine run [samples].
+CHECK_SAMPLES = 40_000
+SINE_SAMPLES = 100_000
+
+#: The check's targets: the step's error after settling (over the run's last 10 %), a
+#: fraction of the step; the sine's after the transient (over its last period), a fraction
+#: of its amplitude.
+STEP_TARGET = 0.01
+SINE_TARGET = 0.1
+
+#: The sine's amplitude, a fraction of the step, around the middle of the move.
+SINE_AMPLITUDE = 0.4
 
 
-def _check_runs(design: Design, findings: Findings) -> list[tuple[str, Any, float, dict[str, Any]]]:
+@dataclass(frozen=True)
+class SinePlan:
+    """The check's sine: what the user will run at the plant's own time scale."""
+
+    omega: float  #: [rad/s]
+    offset: float
+    amplitude: float
+    transient: int  #: samples before the error is judged
+    samples: int
+    why: str  #: what set ``omega``
+
+
+def sine_plan(design: Design, findings: Findings, request: TuneRequest) -> SinePlan:
+    """The sine of the check: amplitude ``0.4 y_step`` around the middle of the move, at the
+    frequency of the slowest identified pole or a third of the loop bandwidth, the lower;
+    slower where the input range cannot drive it (its peak ``d^n y/dt^n`` with half the
+    least identified gain within the room around the input that holds the middle)."""
+    h, n = findings.sample_time, findings.order
+    slow = [abs(p) for p in findings.poles if abs(p) > 1e-6 * design.bandwidth]
+    candidates = {"a third of the loop bandwidth": design.bandwidth / 3.0}
+    if slow:
+        candidates["the slowest identified pole"] = min(slow)
+    why = min(candidates, key=candidates.__getitem__)
+    omega = candidates[why]
+    amplitude = SINE_AMPLITUDE * design.y_step
+    middle = findings.y0 + 0.5 * design.y_step
+    u_mid = findings.holding_input(middle)
+    room = 0.5 * min(request.u_max - u_mid, u_mid - request.u_min)
+    b_low = min(
+        [p.input_gain for p in findings.points if p.input_gain > 0], default=findings.input_gain
+    )
+    drivable = (room * 0.5 * b_low / amplitude) ** (1.0 / n) if room > 0 else 0.0
+    if drivable < omega:
+        omega, why = drivable, "the input range (slower than the plant's time scale)"
+    transient = _step_samples(design, findings)
+    period = 2.0 * math.pi / omega / h if omega > 0 else math.inf
+    samples = min(SINE_SAMPLES, transient + math.ceil(2.0 * period))
+    return SinePlan(omega, middle, amplitude, transient, samples, why)
+
+
+def _step_samples(design: Design, findings: Findings) -> int:
+    """The step runs' length: 100 time constants of the slower of the loop and the
+    prefilter, at least 500 samples, at most :data:`CHECK_SAMPLES`."""
+    h = findings.sample_time
+    slower = min(design.bandwidth, design.reference_bandwidth)
+    return int(min(max(round(100.0 / (slower * h)), 500), CHECK_SAMPLES))
+
+
+def _check_runs(
+    design: Design, findings: Findings, request: TuneRequest
+) -> list[tuple[str, Any, float, dict[str, Any]]]:
     """``(name, reference, stop time, cosimulate options)`` of the check."""
     from mtn_fmu.reference import SineReference, StepReference
 
-    omega, y0, dy = design.bandwidth, findings.y0, design.y_step
+    y0, dy = findings.y0, design.y_step
     h = findings.sample_time
-    step_time = h * round(min(max(100.0 / omega, 500 * h), CHECK_LIMIT) / h)
-    # slow against the prefilter, whose lag of the sine is then below 0.5 % of the step
-    sine_omega = design.reference_bandwidth / 200.0
-    sine_time = h * round(min(2 * math.pi / sine_omega, 2 * CHECK_LIMIT) / h)
+    steps = _step_samples(design, findings)
+    step_time = h * steps
+    plan = sine_plan(design, findings, request)
     step = StepReference(y0 + dy)
-    sine = SineReference(y0 + dy, 0.2 * dy, sine_omega)
-    noise = np.random.default_rng(1).standard_normal(round(step_time / h) + 1) * CHECK_NOISE * dy
+    sine = SineReference(plan.offset, plan.amplitude, plan.omega)
+    noise = np.random.default_rng(1).standard_normal(steps + 1) * CHECK_NOISE * dy
     return [
         ("step", step, step_time, {}),
-        ("sine", sine, sine_time, {}),
+        ("sine", sine, h * plan.samples, {}),
         ("input gain x0.5", step, step_time, {"drive_scale": 0.5}),
         ("input gain x2", step, step_time, {"drive_scale": 2.0}),
         ("noise 1e-4 of the step", step, step_time, {"measurement_noise": noise}),
@@ -802,13 +1214,16 @@ def check(
     request: TuneRequest,
     controller_fmu: Path,
 ) -> list[CheckRun]:
-    """Co-simulate the design against the plant FMU on the check's runs; each passes if it
-    does not diverge, ends within 1 % of the step and keeps ``u`` within the limits."""
+    """Co-simulate the design against the plant FMU on the check's runs. A step run passes
+    if it does not diverge, its error over its last 10 % stays within :data:`STEP_TARGET`
+    of the step and ``u`` within the limits; the sine if its error over its last period
+    (after the transient) stays within :data:`SINE_TARGET` of its amplitude."""
     from mtn_fmu.cosim import CosimulationError, cosimulate
 
     values = design.values()
+    plan = sine_plan(design, findings, request)
     out = []
-    for name, reference, stop, options in _check_runs(design, findings):
+    for name, reference, stop, options in _check_runs(design, findings, request):
         try:
             result = cosimulate(
                 controller_fmu,
@@ -828,18 +1243,35 @@ def check(
             out.append(CheckRun(name, False, (f"diverged ({exc})",), {}, at, exc.partial))
             continue
         y, r, u = result[request.output], result["y_ref"], result["u"]
+        error = np.abs(y - r)
         metrics = {
             "rmse": result.metrics().rmse,
-            "final_error": float(abs(y[-1] - r[-1])),
+            "final_error": float(error[-1]),
             "u_min": float(np.min(u)),
             "u_max": float(np.max(u)),
             "inv_b_ratio": float(result["inv_b_hat"][-1] * findings.input_gain),
         }
         failures = []
-        if not metrics["final_error"] <= 0.01 * design.y_step:
-            failures.append(
-                f"final error {metrics['final_error']:.3g} > 1 % of the step {design.y_step:.3g}"
-            )
+        if name == "sine":
+            period = max(1, round(2.0 * math.pi / plan.omega / findings.sample_time))
+            judged = error[max(plan.transient, len(error) - period) :]
+            metrics["tracking_error"] = float(np.max(judged))
+            metrics["tracking_ratio"] = metrics["tracking_error"] / plan.amplitude
+            metrics["omega"] = plan.omega
+            if not metrics["tracking_ratio"] <= SINE_TARGET:
+                failures.append(
+                    f"sine error {metrics['tracking_error']:.3g} > {SINE_TARGET:.0%} of its "
+                    f"amplitude {plan.amplitude:.3g} at {plan.omega:.3g} rad/s"
+                )
+        else:
+            settled = float(np.max(error[len(error) - max(1, len(error) // 10) :]))
+            metrics["settled_error"] = settled
+            metrics["settled_ratio"] = settled / design.y_step
+            if not settled <= STEP_TARGET * design.y_step:
+                failures.append(
+                    f"error after settling {settled:.3g} > {STEP_TARGET:.0%} of the step "
+                    f"{design.y_step:.3g}"
+                )
         if metrics["u_min"] < request.u_min or metrics["u_max"] > request.u_max:
             failures.append("u outside its limits")
         out.append(CheckRun(name, not failures, tuple(failures), metrics, None, result.data))
@@ -965,6 +1397,25 @@ def _step_size(request: TuneRequest) -> float:
     return float(ex.stepSize) if ex is not None and ex.stepSize else 1e-3
 
 
+def _identify_at(request: TuneRequest, h: float, say: Callable[[str], None]) -> Findings:
+    """:func:`identify` at the sample time ``h``, or at 8 and 64 times it for a plant too
+    slow to settle within :data:`MAX_SAMPLES` samples (unless the user chose ``h``)."""
+    for attempt in range(3):
+        with PlantRunner(request, h) as runner:
+            try:
+                return identify(runner, request)
+            except SampleTimeTooShortError as exc:
+                if request.sample_time is not None or attempt == 2:
+                    raise TuneError(
+                        f"the output does not settle within {MAX_SAMPLES} samples "
+                        f"({float(exc.args[0]):.4g} s of plant time) at the sample time {h:g} "
+                        "s: give a longer --sample-time"
+                    ) from exc
+        h *= 8.0
+        say(f"the plant is slow: sampling at {h:g} s")
+    raise AssertionError("unreachable")
+
+
 def tune(
     request: TuneRequest,
     *,
@@ -990,8 +1441,8 @@ def tune(
         raise TuneInputError(f"FMU not found: {request.plant_fmu}")
     h = _step_size(request)
     say("experiments ...")
-    with PlantRunner(request, h) as runner:
-        findings = identify(runner, request)
+    findings = _identify_at(request, h, say)
+    h = findings.sample_time
     needed = UNSTABLE_MARGIN * findings.unstable_rate
     if request.sample_time is None and needed > SAMPLE_RATIO / h:
         # the unstable pole needs a faster loop than the FMU's step allows: sample faster
@@ -1000,6 +1451,8 @@ def tune(
         with PlantRunner(request, h) as runner:
             findings = identify(runner, request)
     base = design(findings, request)
+    if findings.move_derived:
+        say(f"the move, derived from the plant: {findings.move:.4g}")
     with tempfile.TemporaryDirectory(prefix="mtn-fmu-tune-", dir=work_dir) as tmp:
         say(f"building the native controller for n = {findings.order} ...")
         controller = build_native_fmu(
@@ -1007,17 +1460,25 @@ def tune(
         )
         attempts: list[tuple[float, tuple[str, ...]]] = []
         current = base
+        best: tuple[Design, list[CheckRun]] | None = None
         for attempt in range(retries + 1):
             say(f"checking at {current.bandwidth:.4g} rad/s ...")
             runs = check(current, findings, request, controller)
             failed = tuple(r.name for r in runs if not r.passed)
             attempts.append((current.bandwidth, failed))
+            # the design kept is the one that passed most runs (the faster, of equals)
+            if best is None or sum(r.passed for r in runs) > sum(r.passed for r in best[1]):
+                best = (current, runs)
             if not failed or attempt == retries:
                 break
             lower = current.bandwidth * 0.6
             if lower < UNSTABLE_MARGIN * findings.unstable_rate:
                 break
-            current = design(findings, request, lower)
+            try:
+                current = design(findings, request, lower)
+            except TuneError:  # no design at the lower bandwidth: the best so far stands
+                break
+    current, runs = best
     return TuneResult(
         request, findings, current, tuple(runs), tuple(attempts), time.perf_counter() - t0
     )
