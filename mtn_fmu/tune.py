@@ -397,6 +397,8 @@ class StepTest:
     rise_time: float  #: to 63 % of the change (or to half the move limit) [s]
     settle_time: float  #: last exit from a 5 % band around the final value [s]
     length: float  #: of the run [s]
+    #: the output's change at the points 0 .. of the run
+    response: NDArray[np.float64] = field(default=None, repr=False, compare=False)
 
     @property
     def static_gain(self) -> float | None:
@@ -540,11 +542,14 @@ def _fit_all(
     d: NDArray[np.float64], v: NDArray[np.float64], orders: Sequence[int], h: float, lam: float
 ) -> tuple[int, tuple[float, ...], float, dict[int, float]]:
     """Fit every order; the lowest that explains the response within 1.5 times the best
-    fit's error (or within 2 %) is the relative degree."""
+    fit's error (or within 2 %) is the relative degree. Where no order explains it well
+    (the best error above 5 %: friction, a nonlinearity), the extra parameters fit what no
+    linear model explains: then the lowest within 3 times the best."""
     fits = {n: _fit_chain(d, v, n, h, lam) for n in orders}
     errors = {n: fit[2] for n, fit in fits.items()}
     best = min(errors.values())
-    order = next(n for n in orders if errors[n] <= max(1.5 * best, 0.02))
+    factor = 1.5 if best <= 0.05 else 3.0
+    order = next(n for n in orders if errors[n] <= max(factor * best, 0.02))
     chain, gain, _ = fits[order]
     return order, chain, gain, errors
 
@@ -614,10 +619,10 @@ def _step_test(
         rise = h * float(np.argmax(np.abs(finite) >= 0.63 * abs(final)))
         outside = np.nonzero(np.abs(finite - final) > 0.05 * abs(final))[0]
         settle = h * float(outside[-1] + 1) if len(outside) else h
-        return StepTest(amplitude, True, final, max(rise, h), max(settle, rise, h), k * h)
+        return StepTest(amplitude, True, final, max(rise, h), max(settle, rise, h), k * h, finite)
     reach = 0.5 * min(limit, float(np.max(np.abs(finite)))) if k > 0 else 0.0
     rise = h * float(np.argmax(np.abs(finite) >= reach)) if reach > 0 else k * h
-    return StepTest(amplitude, False, change, max(rise, h), k * h, k * h)
+    return StepTest(amplitude, False, change, max(rise, h), k * h, k * h, finite)
 
 
 def _refine(
@@ -650,7 +655,7 @@ def _doublets(
     runner: PlantRunner,
     request: TuneRequest,
     u_op: float,
-    lead: int,
+    lead_in: NDArray[np.float64] | None,
     amplitude: float,
     limit: float,
     orders: Sequence[int],
@@ -659,14 +664,16 @@ def _doublets(
     noise: float,
 ) -> tuple[Any, ...] | None:
     """Doublets ``+a, -a`` of ``count`` samples each then ``u_op`` for ``4 count``, after
-    ``lead`` samples at ``u_op``; ``count`` doubles from ``first`` up to ``longest`` while the
-    response (the difference from a run at ``u_op`` alone) stays within ``limit``; without
-    a step to size them by, until two successive experiments agree. The last one within
-    that, as ``(base, v, d, count, fit)``, or ``None``."""
+    the input ``lead_in`` (from rest to ``u_op``; ``None``: none); ``count`` doubles from
+    ``first`` up to ``longest`` while the response (the difference from a run at ``u_op``
+    alone) stays within ``limit``; without a step to size them by, until two successive
+    experiments agree. The last one within that, as ``(base, v, d, count, fit)``, or ``None``."""
     h = runner.h
     count = first
-    total_max = lead + 6 * longest
-    base_all = runner.run(np.full(total_max, u_op)) if lead else None
+    lead = 0 if lead_in is None else len(lead_in)
+    base_all = None
+    if lead_in is not None:
+        base_all = runner.run(np.concatenate([lead_in, np.full(6 * longest, u_op)]))
     chosen: tuple[Any, ...] | None = None
     previous: tuple[Any, ...] | None = None
     while count <= longest:
@@ -674,7 +681,7 @@ def _doublets(
         v = _doublet(count, amplitude, total)
         if base_all is not None:
             base = base_all[lead : lead + total + 1]
-            y = runner.run(np.concatenate([np.full(lead, u_op), u_op + v]))[lead:]
+            y = runner.run(np.concatenate([lead_in, u_op + v]))[lead:]
         else:
             base = runner.run(np.full(total, u_op))
             y = runner.run(u_op + v)
@@ -768,60 +775,60 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
     chosen_first: tuple[Any, ...] | None = None
     if test.settled and move is not None:
         gain = test.static_gain or 1.0
-        lead = max(64, math.ceil(1.5 * test.settle_time / h))
+        # to each point: a ramp over one settling time (no overshoot past it, over the top
+        # of a gravity arm), then 1.5 settling times held
+        ramp = max(32, math.ceil(test.settle_time / h))
+        hold = max(64, math.ceil(1.5 * test.settle_time / h))
         first = max(4, 2 ** math.floor(math.log2(max(test.rise_time / (8.0 * h), 1.0))))
-        longest = max(first, min((MAX_SAMPLES - lead) // 6, math.ceil(2.0 * test.settle_time / h)))
-        known = (y0, u0)
+        longest = max(
+            first, min((MAX_SAMPLES - ramp - hold) // 6, math.ceil(2.0 * test.settle_time / h))
+        )
         margin = 0.1 * span
+        found_all = []
         for fraction in (0.25, 0.75):
             target = y0 + fraction * move
-            u_op = known[1] + (target - known[0]) / gain
+            u_op = u0 + (target - y0) / gain
             u_op = min(max(u_op, request.u_min + margin), request.u_max - margin)
             amplitude = min(
                 DOUBLET * span / 2.0, 0.8 * (u_op - request.u_min), 0.8 * (request.u_max - u_op)
             )
+            lead_in = np.concatenate([np.linspace(u0, u_op, ramp), np.full(hold, u_op)])
             found = _doublets(
-                runner,
-                request,
-                u_op,
-                lead,
-                amplitude,
-                0.25 * move,
-                [points[0].order] if points else orders,
-                first,
-                longest,
+                runner, request, u_op, lead_in, amplitude, 0.25 * move, orders, first, longest,
                 noise,
-            )
+            )  # fmt: skip
             if found is None:
                 raise TuneError(
                     f"the plant does not respond to input doublets of {amplitude:g} around "
                     f"u = {u_op:.4g} above its noise ({noise:.3g})"
                 )
-            base, v, d, count, fit = found
+            found_all.append((u_op, amplitude, found))
+        # one relative degree for the plant: the lowest that a point found
+        common = min(found[4][0] for _, _, found in found_all)
+        for u_op, amplitude, (base, v, d, count, fit) in found_all:
+            if fit[0] != common:
+                lam = 4.0 / (count * h)
+                chain_c, gain_c, error_c = _fit_chain(d, v, common, h, lam)
+                fit = (common, chain_c, gain_c, {**fit[3], common: error_c})
             order, chain, b, errors = _refine(
                 fit, d, v, count, h, bool(points) or request.order is not None
             )
-            at = float(base[0])
+            common = order
             points.append(
                 OperatingPoint(
-                    at, u_op, order, b, chain, _poles(chain), errors[order], (amplitude, count * h)
+                    float(base[0]), u_op, order, b, chain, _poles(chain), errors[order],
+                    (amplitude, count * h),
                 )
-            )
+            )  # fmt: skip
             holding.append((float(base[-1]), u_op))
             if chosen_first is None:
                 chosen_first = (base, v, d, count, (order, chain, b, errors))
-            # the next point from the secant through what was measured
-            if abs(float(base[-1]) - known[0]) > 20.0 * noise:
-                gain = (
-                    (float(base[-1]) - known[0]) / (u_op - known[1]) if u_op != known[1] else gain
-                )
-            known = (float(base[-1]), u_op)
     else:
         amplitude = DOUBLET * span / 2.0
         amplitude = min(amplitude, 0.8 * up, 0.8 * down) if min(up, down) > 0 else amplitude
         longest = max(4, min(MAX_SAMPLES // 6, math.ceil(4.0 * test.rise_time / h)))
         half = 0.5 * move if move is not None else math.inf
-        found = _doublets(runner, request, u0, 0, amplitude, half, orders, 4, longest, noise)
+        found = _doublets(runner, request, u0, None, amplitude, half, orders, 4, longest, noise)
         if found is None:
             raise TuneError(
                 f"the plant does not respond to input doublets of {amplitude:g} above its noise "
@@ -883,6 +890,8 @@ class Design:
     reference_bandwidth: float  #: of the prefilter [rad/s]
     y_step: float
     limits: dict[str, float]  #: what bounds omega_c: name -> the bound [rad/s]
+    max_rate: float = 0.0  #: the shaping's bound on the reference's rate [y/s]
+    max_accel: float = 0.0  #: and on its acceleration [y/s^2]
 
     def values(self) -> dict[str, ParameterValue]:
         """Every controller parameter by FMU variable name."""
@@ -923,8 +932,52 @@ def _prior(findings: Findings, y_step: float) -> tuple[float, ...]:
     return tuple(a / b for a in chain)
 
 
+def plant_time_scale(findings: Findings, omega: float) -> float:
+    """The frequency the user's references move at [rad/s]: that of the slowest identified
+    pole (not at the origin), or a third of the loop bandwidth ``omega``, the lower."""
+    slow = [abs(p) for p in findings.poles if abs(p) > 1e-6 * omega]
+    return min([omega / 3.0, *slow])
+
+
+#: The prefilter is this many times ``n + 1`` the sine's frequency: its phase lag of the
+#: sine, ``(n + 1) atan(1 / (SHAPED_RATIO (n + 1)))``, is then below 2 % of the amplitude.
+SHAPED_RATIO = 50.0
+
+
+def shaping_limits(
+    findings: Findings, reference: float, budget: float, y_step: float
+) -> tuple[float, float]:
+    """``(max_rate, max_accel)`` of the shaping that keeps a step of ``y_step`` within the
+    input room: ``|u - u_hold| B <= |x_d^(n)| + sum_j |a_(j+1)| |x_d^(j)|`` at most
+    ``budget`` (``B`` x input room), with the prefilter's bounds on ``x_d^(j)`` for the
+    limits (:func:`mtn_fmu.shaping.derivative_bounds`: ``|x_d'| <= V``, ``|x_d^(j)| <=
+    c_(m,j-2) w^(j-2) A``) and ``V = sqrt(A y_step)``, the peak rate of the step's
+    minimum-time move at ``A`` (so the rate limit never slows the step)."""
+    from mtn_fmu.shaping import impulse_response_norms
+
+    n, h = findings.order, findings.sample_time
+    budget = budget / (1.0 + reference * h)  # the sampled prefilter's margin
+    if n == 1:
+        return budget, 0.0
+    norms = impulse_response_norms(n + 1)
+    chain = findings.chain
+    k = sum(
+        (1.0 if j == n else abs(chain[j])) * norms[j - 2] * reference ** (j - 2)
+        for j in range(2, n + 1)
+    )
+    q = abs(chain[1]) * math.sqrt(y_step)
+    root = (-q + math.sqrt(q * q + 4.0 * k * budget)) / (2.0 * k)
+    accel = root * root
+    return math.sqrt(accel * y_step), accel
+
+
 def _scaled(
-    findings: Findings, omega: float, reference: float, y_step: float, request: TuneRequest
+    findings: Findings,
+    omega: float,
+    reference: float,
+    y_step: float,
+    request: TuneRequest,
+    shaping: tuple[float, float] = (0.0, 0.0),
 ) -> MTNParameters:
     """The defaults scaled to the loop bandwidth ``omega``, the reference bandwidth
     ``reference`` and the identified plant (README, "Commissioning", the rules)."""
@@ -939,6 +992,8 @@ def _scaled(
             "sample_time": h,
             "differentiator.bandwidth": _observer_bandwidth(findings, omega),
             "reference.bandwidth": reference,
+            "reference.max_rate": shaping[0],
+            "reference.max_accel": shaping[1],
             "reference.order": n + 1,
             "filter.theta": defaults.filter.theta / s,
             "estimator.gain": defaults.estimator.gain * s,
@@ -1089,8 +1144,15 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     if omega < top:
         limits["noise"] = omega
     omega = min(limits.values())
-    # the step's demand, with half the least identified gain (the check's case x0.5)
-    reference = min(ratio * omega, (0.5 * headroom * b_low / (peak * y_step)) ** (1.0 / n))
+    # the reference: shaped (rate and acceleration limits) so that a step keeps u within
+    # its room with half the least identified gain (the check's case x0.5), through a
+    # prefilter fast enough not to lag a sine at the plant's own time scale
+    reference = min(
+        max(ratio * omega, SHAPED_RATIO * (n + 1) * plant_time_scale(findings, omega)),
+        0.25 / h,
+    )
+    shaping = shaping_limits(findings, reference, 0.5 * headroom * b_low, y_step)
+    del peak
     if omega < needed:
         bound = min(limits, key=limits.__getitem__)
         raise TuneError(
@@ -1099,10 +1161,10 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
             "(a shorter --sample-time, or less noise, would allow it)"
         )
     try:
-        params = _scaled(findings, omega, reference, y_step, request)
+        params = _scaled(findings, omega, reference, y_step, request, shaping)
     except ValueError as exc:  # an internal failure: not the user's input
         raise TuneError(f"the design rules gave an invalid controller: {exc}") from exc
-    return Design(ControllerStructure(n=n, t=1), params, omega, reference, y_step, limits)
+    return Design(ControllerStructure(n=n, t=1), params, omega, reference, y_step, limits, *shaping)
 
 
 # --------------------------------------------------------------------------------------
@@ -1162,12 +1224,19 @@ def sine_plan(design: Design, findings: Findings, request: TuneRequest) -> SineP
     omega = candidates[why]
     amplitude = SINE_AMPLITUDE * design.y_step
     middle = findings.y0 + 0.5 * design.y_step
-    u_mid = findings.holding_input(middle)
-    room = 0.5 * min(request.u_max - u_mid, u_mid - request.u_min)
-    b_low = min(
-        [p.input_gain for p in findings.points if p.input_gain > 0], default=findings.input_gain
-    )
-    drivable = (room * 0.5 * b_low / amplitude) ** (1.0 / n) if room > 0 else 0.0
+    if design.max_accel > 0 or design.max_rate > 0:  # what the shaping lets through
+        drivable = min(
+            0.8 * design.max_rate / amplitude if design.max_rate > 0 else math.inf,
+            math.sqrt(0.8 * design.max_accel / amplitude) if design.max_accel > 0 else math.inf,
+        )
+    else:
+        u_mid = findings.holding_input(middle)
+        room = 0.5 * min(request.u_max - u_mid, u_mid - request.u_min)
+        b_low = min(
+            [p.input_gain for p in findings.points if p.input_gain > 0],
+            default=findings.input_gain,
+        )
+        drivable = (room * 0.5 * b_low / amplitude) ** (1.0 / n) if room > 0 else 0.0
     if drivable < omega:
         omega, why = drivable, "the input range (slower than the plant's time scale)"
     transient = _step_samples(design, findings)
@@ -1179,9 +1248,14 @@ def sine_plan(design: Design, findings: Findings, request: TuneRequest) -> SineP
 def _step_samples(design: Design, findings: Findings) -> int:
     """The step runs' length: 100 time constants of the slower of the loop and the
     prefilter, at least 500 samples, at most :data:`CHECK_SAMPLES`."""
+    from mtn_fmu.shaping import minimum_time
+
     h = findings.sample_time
     slower = min(design.bandwidth, design.reference_bandwidth)
-    return int(min(max(round(100.0 / (slower * h)), 500), CHECK_SAMPLES))
+    move = 0.0
+    if design.max_accel > 0 or design.max_rate > 0:
+        move = minimum_time(design.y_step, design.max_rate, design.max_accel)
+    return int(min(max(round((move + 100.0 / slower) / h), 500), CHECK_SAMPLES))
 
 
 def _check_runs(
