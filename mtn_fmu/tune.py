@@ -944,19 +944,26 @@ def plant_time_scale(findings: Findings, omega: float) -> float:
 SHAPED_RATIO = 50.0
 
 
+#: The check's sine uses at most this fraction of the shaping's rate and acceleration
+#: limits (the filter needs room to catch up with it after the start).
+SINE_SHARE = 0.5
+
+
 def shaping_limits(
-    findings: Findings, reference: float, budget: float, y_step: float
+    findings: Findings, reference: float, budget: float, y_step: float, omega: float
 ) -> tuple[float, float]:
-    """``(max_rate, max_accel)`` of the shaping that keeps a step of ``y_step`` within the
-    input room: ``|u - u_hold| B <= |x_d^(n)| + sum_j |a_(j+1)| |x_d^(j)|`` at most
-    ``budget`` (``B`` x input room), with the prefilter's bounds on ``x_d^(j)`` for the
-    limits (:func:`mtn_fmu.shaping.derivative_bounds`: ``|x_d'| <= V``, ``|x_d^(j)| <=
-    c_(m,j-2) w^(j-2) A``) and ``V = sqrt(A y_step)``, the peak rate of the step's
-    minimum-time move at ``A`` (so the rate limit never slows the step)."""
+    """``(max_rate, max_accel)`` of the shaping: ``|u - u_hold| B <= |x_d^(n)| + sum_j
+    |a_(j+1)| |x_d^(j)|`` must stay within ``budget`` (``B`` times the input room), with
+    the prefilter's bounds on ``x_d^(j)`` for the limits (:mod:`mtn_fmu.shaping`:
+    ``|x_d'| <= V``, ``|x_d^(j)| <= c_(m,j-2) w^(j-2) A``). The limits are those of a sine
+    of ``SINE_AMPLITUDE y_step`` at ``omega`` (the plant's time scale) over
+    :data:`SINE_SHARE`, scaled up to the budget where it allows more (a faster step), or
+    down, and the sine with them, where it does not."""
     from mtn_fmu.shaping import impulse_response_norms
 
     n, h = findings.order, findings.sample_time
     budget = budget / (1.0 + reference * h)  # the sampled prefilter's margin
+    amplitude = SINE_AMPLITUDE * y_step / SINE_SHARE
     if n == 1:
         return budget, 0.0
     norms = impulse_response_norms(n + 1)
@@ -965,10 +972,14 @@ def shaping_limits(
         (1.0 if j == n else abs(chain[j])) * norms[j - 2] * reference ** (j - 2)
         for j in range(2, n + 1)
     )
-    q = abs(chain[1]) * math.sqrt(y_step)
-    root = (-q + math.sqrt(q * q + 4.0 * k * budget)) / (2.0 * k)
-    accel = root * root
-    return math.sqrt(accel * y_step), accel
+    damping = abs(chain[1])
+    demand = amplitude * (damping * omega + k * omega**2)
+    if demand <= budget:
+        scale = budget / demand
+        return scale * amplitude * omega, scale * amplitude * omega**2
+    # the sine the budget drives: amplitude (damping w + k w^2) = budget
+    w = (-damping + math.sqrt(damping**2 + 4.0 * k * budget / amplitude)) / (2.0 * k)
+    return amplitude * w, amplitude * w**2
 
 
 def _scaled(
@@ -1151,7 +1162,19 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
         max(ratio * omega, SHAPED_RATIO * (n + 1) * plant_time_scale(findings, omega)),
         0.25 / h,
     )
-    shaping = shaping_limits(findings, reference, 0.5 * headroom * b_low, y_step)
+    # the room: the step's (above the input holding its start, below the one holding its
+    # end) and the sine's around the input holding the middle of the move
+    u_mid = findings.holding_input(findings.y0 + 0.5 * y_step)
+    room = min(2.0 * headroom, request.u_max - u_mid, u_mid - request.u_min)
+    if not room > 0:
+        raise TuneError(
+            f"no input room around the middle of the move ({findings.y0 + 0.5 * y_step:.4g}, "
+            f"held by u = {u_mid:.4g} in [{request.u_min:g}, {request.u_max:g}]): widen the "
+            "input range or ask for a smaller --y-step"
+        )
+    shaping = shaping_limits(
+        findings, reference, 0.5 * room * b_low, y_step, plant_time_scale(findings, omega)
+    )
     del peak
     if omega < needed:
         bound = min(limits, key=limits.__getitem__)
@@ -1225,9 +1248,10 @@ def sine_plan(design: Design, findings: Findings, request: TuneRequest) -> SineP
     amplitude = SINE_AMPLITUDE * design.y_step
     middle = findings.y0 + 0.5 * design.y_step
     if design.max_accel > 0 or design.max_rate > 0:  # what the shaping lets through
+        share = SINE_SHARE * (1.0 + 1e-9)  # the design's own sine, not below it by rounding
         drivable = min(
-            0.8 * design.max_rate / amplitude if design.max_rate > 0 else math.inf,
-            math.sqrt(0.8 * design.max_accel / amplitude) if design.max_accel > 0 else math.inf,
+            share * design.max_rate / amplitude if design.max_rate > 0 else math.inf,
+            math.sqrt(share * design.max_accel / amplitude) if design.max_accel > 0 else math.inf,
         )
     else:
         u_mid = findings.holding_input(middle)
