@@ -1,8 +1,12 @@
-"""Commissioning plants nobody tuned by hand: ``mtn-fmu tune`` on five plant FMUs.
+"""Commissioning plants nobody tuned by hand: ``mtn-fmu tune`` on eight plant FMUs.
 
 For each plant FMU (the hydraulic servo, the C servo plant of the tests, the DC-motor-driven
 link of Dawson et al. 1994, the actuator-lifted arm with n = 2 and an angle-dependent input
-gain, the open-loop unstable motor pendulum; their input gains span more than 7 decades):
+gain, the open-loop unstable motor pendulum, and three plants unlike them: a slow electric
+oven with a one-sided heater starting at 20 degC, an n = 3 arm lifted against gravity over
+most of its range, a conical tank whose input gain falls 2.7 times over the move; their
+input gains span more than 11 decades), with only the connections, the input limits and
+``--y-step``:
 
 1. :func:`mtn_fmu.tune.tune` (what ``mtn-fmu tune`` runs), timed, writes its parameters file;
 2. ``mtn-fmu cosim --parameters FILE`` (:func:`mtn_fmu.cosim.cosimulate` with the file's
@@ -12,8 +16,12 @@ gain, the open-loop unstable motor pendulum; their input gains span more than 7 
    same step with the native one: it must give the same result.
 
 The hydraulic plant is also run with the package defaults (hand-tuned for it) on the paper's
-two scenarios, beside the tuned design. Run ``python -m examples.tune_study`` (about a
-minute); it prints the README's table.
+two scenarios, beside the tuned design. Run ``python -m examples.tune_study`` (a few
+minutes); it prints the README's table: per plant what was found against the truth (the
+new plants' true linearisations at the points identified,
+:func:`plant_models.c_plants.linearisation`), how long the experiments ran in plant time
+and the input range they used, the check's step error after settling and sine error after
+its transient.
 """
 
 from __future__ import annotations
@@ -85,7 +93,21 @@ PLANTS: dict[str, StudyPlant] = {
     "pendulum_motor": StudyPlant(
         "motor pendulum (unstable)", "angle", "voltage", (-10.0, 10.0), 0.1, None, 3
     ),
-}
+    "thermal_oven": StudyPlant(
+        "oven, heater 0..2000 W, from 20 degC", "temperature", "power", (0.0, 2000.0), 60.0,
+        None, 2,
+    ),
+    "gravity_arm": StudyPlant(
+        "arm against gravity, n = 3", "angle", "voltage", (-24.0, 24.0), 1.0, None, 3
+    ),
+    "conical_tank": StudyPlant(
+        "conical tank (B_n / 2.2 over the move)", "level", "pump_voltage", (-10.0, 10.0), 0.6,
+        None, 2,
+    ),
+}  # fmt: skip
+
+#: The plants carrying a transcription of their model: their truth is its linearisation.
+NEW_PLANTS = ("thermal_oven", "gravity_arm", "conical_tank")
 
 
 def build_plants(folder: Path) -> dict[str, Path]:
@@ -96,7 +118,7 @@ def build_plants(folder: Path) -> dict[str, Path]:
 
     out = {"hydraulic": build_native_fmu(plant_model(), folder, 2, platforms=(LINUX64,))}
     out["servo_c"] = build_c_plant_fmu(folder)
-    for name in ("motor_link", "n2_nonlinear", "pendulum_motor"):
+    for name in ("motor_link", "n2_nonlinear", "pendulum_motor", *NEW_PLANTS):
         out[name] = build_example_plant(name, folder)
     return out
 
@@ -164,7 +186,7 @@ def run_study(
     from mtn_fmu.tune import read_parameters_file
 
     out = Path(output_dir)
-    plants = build_plants(out / "plants")
+    plants = {k: v for k, v in build_plants(out / "plants").items() if k in keys}
     rows = []
     for key in keys:
         spec = PLANTS[key]
@@ -216,8 +238,24 @@ def run_study(
     return rows
 
 
+def true_point_gains(key: str, result: TuneResult) -> tuple[float, ...]:
+    """The new plants' true ``B_n`` at the outputs where ``tune`` identified them (their
+    linearisations); empty for the others."""
+    if key not in NEW_PLANTS:
+        return ()
+    from plant_models.c_plants import linearisation
+
+    return tuple(linearisation(key, p.output).input_gain for p in result.findings.points)
+
+
 def _true_gain(key: str, result: TuneResult) -> float:
-    """The plant's own B_n for the order tune found (the pendulum's B_2 if n = 2)."""
+    """The plant's own B_n for the order tune found (the pendulum's B_2 if n = 2); for the
+    new plants at the middle of the move."""
+    if key in NEW_PLANTS:
+        from plant_models.c_plants import linearisation
+
+        middle = result.findings.y0 + 0.5 * result.design.y_step
+        return linearisation(key, middle).input_gain
     if key in ("hydraulic", "servo_c"):
         return _hydraulic_gain()
     if key == "pendulum_motor" and result.findings.order == 2:
@@ -267,21 +305,40 @@ COLUMNS = (
     "plant",
     "n found",
     "B_n found / true",
+    "experiments [plant s]",
+    "u applied",
     "bandwidth [rad/s]",
     "checks passed",
-    "step: final error / step",
-    "sine: final error / step",
-    "x0.5, x2, noise: worst final error / step",
+    "step: error after settling / step",
+    "sine: rad/s, error / amplitude",
+    "x0.5, x2, noise, delay: worst / step",
     "tune [s]",
     "cosim --parameters: RMSE",
     "built FMU, plain loop: max abs(y - cosim)",
 )
 
 
-def _final(result: TuneResult, name: str) -> float:
-    """A check run's final error over the step (inf if it diverged)."""
+def _settled(result: TuneResult, name: str) -> float:
+    """A step run's error after settling over the step (inf if it diverged)."""
     run = next(c for c in result.checks if c.name == name)
-    return run.metrics["final_error"] / result.design.y_step if run.metrics else math.inf
+    return run.metrics["settled_ratio"] if run.metrics else math.inf
+
+
+def _sine(result: TuneResult) -> tuple[float, float]:
+    """The sine's frequency and its error after the transient over its amplitude."""
+    run = next(c for c in result.checks if c.name == "sine")
+    if not run.metrics:
+        return math.nan, math.inf
+    return run.metrics["omega"], run.metrics["tracking_ratio"]
+
+
+def _gains(key: str, result: TuneResult, true_gain: float) -> str:
+    """``B_n`` found / true: at each operating point for the new plants, else the design's."""
+    points = true_point_gains(key, result)
+    if points:
+        found = [p.input_gain for p in result.findings.points]
+        return ", ".join(f"{a:.4g} / {b:.4g}" for a, b in zip(found, points, strict=True))
+    return f"{result.findings.input_gain:.5g} / {true_gain:.5g}"
 
 
 def table(rows: list[StudyRow]) -> str:
@@ -290,17 +347,20 @@ def table(rows: list[StudyRow]) -> str:
     for r in rows:
         res = r.result
         f, d = res.findings, res.design
-        names = ("input gain x0.5", "input gain x2", "noise 1e-4 of the step")
-        robust = max(_final(res, name) for name in names)
+        names = ("input gain x0.5", "input gain x2", "noise 1e-4 of the step", "1 sample of delay")
+        robust = max(_settled(res, name) for name in names)
         passed = sum(c.passed for c in res.checks)
+        omega, sine = _sine(res)
         cells = (
             PLANTS[r.key].label,
             str(f.order),
-            f"{f.input_gain:.5g} / {r.true_gain:.5g}",
+            _gains(r.key, res, r.true_gain),
+            f"{f.experiment_time:.4g}",
+            f"{f.input_span[0]:.4g} .. {f.input_span[1]:.4g}",
             f"{d.bandwidth:.4g}",
             f"{passed} of {len(res.checks)}",
-            f"{_final(res, 'step'):.1e}",
-            f"{_final(res, 'sine'):.1e}",
+            f"{_settled(res, 'step'):.1e}",
+            f"{omega:.3g}, {sine:.1e}",
             f"{robust:.1e}",
             f"{res.wall_time:.1f}",
             f"{r.cosim_rmse:.4g}",
@@ -313,12 +373,20 @@ def table(rows: list[StudyRow]) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output-dir", type=Path, default=Path("out/tune_study"))
+    parser.add_argument(
+        "--plants", nargs="+", choices=tuple(PLANTS), default=tuple(PLANTS), help="a subset"
+    )
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    rows = run_study(args.output_dir)
+    rows = run_study(args.output_dir, args.plants)
     print(table(rows))
-    print()
-    print(hydraulic_side_by_side(args.output_dir))
+    print(
+        "\ntargets: step error after settling <= 1 % of the step; sine error after the "
+        "transient <= 10 % of its amplitude; u within the limits"
+    )
+    if "hydraulic" in args.plants:
+        print()
+        print(hydraulic_side_by_side(args.output_dir))
     gains = [r.result.findings.input_gain for r in rows]
     print(
         f"\ninput gains span {math.log10(max(gains) / min(gains)):.1f} decades; "

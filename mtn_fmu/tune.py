@@ -1503,22 +1503,57 @@ class TuneResult:
             f"  input gain B_n = {f.input_gain:.5g}, poles [1/s]: {poles}",
             f"  output {f.y0:.4g} at rest, noise std {f.noise_std:.3g}; doublets of "
             f"{f.doublet[0]:.3g} for {f.doublet[1]:.3g} s",
+            f"  time scale {f.time_scale:.4g} s (step test: "
+            + (
+                f"settled in {f.step_test.settle_time:.4g} s, static gain "
+                f"{f.step_test.static_gain:.4g}"
+                if f.step_test is not None and f.step_test.settled
+                else "no rest: integrating or unstable"
+            )
+            + f"); experiments {f.experiment_time:.4g} s of plant time, u applied in "
+            f"[{f.input_span[0]:.4g}, {f.input_span[1]:.4g}]",
+        ]
+        for p in f.points:
+            lines.append(
+                f"  at {self.request.output} = {p.output:.4g} (u = {p.input:.4g}): B_n = "
+                f"{p.input_gain:.5g}, poles " + ", ".join(_complex(z) for z in p.poles)
+            )
+        if len(f.points) > 1:
+            lines.append(
+                f"  B_n spread over the move: x{f.gain_spread:.3g} (the design: their "
+                "geometric mean; the projection covers both)"
+            )
+        if f.move_derived:
+            lines.append(f"  the move, derived from the plant: {f.move:.4g}")
+        lines += [
             f"design: loop bandwidth {d.bandwidth:.4g} rad/s (bounded by "
             + ", ".join(f"{k} {v:.4g}" for k, v in d.limits.items())
             + f"), prefilter {d.reference_bandwidth:.4g} rad/s, sample time "
-            f"{f.sample_time:g} s, steps of {d.y_step:.4g}",
+            f"{f.sample_time:g} s, steps of {d.y_step:.4g}; shaping: rate <= "
+            f"{d.max_rate:.4g}, acceleration <= {d.max_accel:.4g}",
         ]
         for omega, failed in self.attempts[:-1]:
             lines.append(f"  {omega:.4g} rad/s failed: {', '.join(failed)}")
-        lines.append("check:")
+        lines.append(
+            f"check (targets: step error after settling <= {STEP_TARGET:.0%} of the step, "
+            f"sine error after its transient <= {SINE_TARGET:.0%} of its amplitude):"
+        )
         for c in self.checks:
             m = c.metrics
-            figures = (
-                f"RMSE {m['rmse']:.4g}, final error {m['final_error']:.3g}, u in "
-                f"[{m['u_min']:.4g}, {m['u_max']:.4g}], 1/B_n {m['inv_b_ratio']:.3f} of the prior"
-                if m
-                else ""
-            )
+            if not m:
+                figures = ""
+            elif c.name == "sine":
+                figures = (
+                    f"at {m['omega']:.4g} rad/s: error {m['tracking_error']:.3g} = "
+                    f"{m['tracking_ratio']:.2%} of the amplitude"
+                )
+            else:
+                figures = f"error after settling {m['settled_ratio']:.2%} of the step"
+            if m:
+                figures += (
+                    f", u in [{m['u_min']:.4g}, {m['u_max']:.4g}], 1/B_n "
+                    f"{m['inv_b_ratio']:.3f} of the prior"
+                )
             verdict = "ok" if c.passed else "FAILED: " + "; ".join(c.failures)
             lines.append(f"  {c.name:24s} {verdict}  {figures}")
         lines.append(f"{'passed' if self.passed else 'no design passed'} in {self.wall_time:.1f} s")
@@ -1700,6 +1735,15 @@ def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
         f"bandwidth = {_toml_value(d.bandwidth)}",
         f"reference_bandwidth = {_toml_value(d.reference_bandwidth)}",
         f"y_step = {_toml_value(d.y_step)}",
+        f"y_step_derived = {_toml_value(f.move_derived)}",
+        f"max_rate = {_toml_value(d.max_rate)}",
+        f"max_accel = {_toml_value(d.max_accel)}",
+        f"time_scale = {_toml_value(f.time_scale)}",
+        f"experiment_time = {_toml_value(f.experiment_time)}",
+        f"input_applied = {_toml_value(list(f.input_span))}",
+        f"points_output = {_toml_value([p.output for p in f.points])}",
+        f"points_input = {_toml_value([p.input for p in f.points])}",
+        f"points_input_gain = {_toml_value([p.input_gain for p in f.points])}",
         f'state_restore = "{f.restore}"',
         f"wall_time = {_toml_value(round(result.wall_time, 2))}",
     ]
