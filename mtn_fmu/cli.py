@@ -409,6 +409,83 @@ def _fmu_structure(path: Path):
     )
 
 
+def _margins_tuned(args: argparse.Namespace) -> int:
+    """``mtn-fmu margins --parameters FILE``: the study of the plant the file was tuned for
+    (:func:`mtn_fmu.margins.tuned_study`), its constants all, or those ``--vary`` names."""
+    import dataclasses
+    import tempfile
+
+    from mtn_fmu.margins import plant_constants, run_margins, tuned_study
+
+    try:
+        study = tuned_study(args.parameters, quick=args.quick)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+    changes: dict = {}
+    if args.runs is not None:
+        changes["monte_carlo_runs"] = args.runs
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    spec = dataclasses.replace(study.spec, **changes)
+    if args.plant is None:
+        raise UsageError("--parameters needs --plant: the plant FMU the file was tuned for")
+    plant = Path(args.plant)
+    if not plant.is_file():
+        raise UsageError(f"FMU not found: {plant}")
+    plant_values = _parse_assignments(args.set_plant)
+    constants = plant_constants(plant)
+    constants.update({k: float(v) for k, v in plant_values.items() if k in constants})
+    if args.vary:
+        unknown = [n for n in args.vary if n not in constants]
+        if unknown:
+            raise UsageError(
+                f"--vary: {', '.join(unknown)} not a real parameter of {plant.name}; its "
+                f"constants are: {', '.join(constants)}"
+            )
+        constants = {n: constants[n] for n in args.vary}
+    values = dict(study.controller_parameters)
+    values.update(_parse_assignments(args.set_controller))
+    with tempfile.TemporaryDirectory(prefix="mtn-fmu-margins-") as tmp:
+        controller = Path(args.controller) if args.controller else None
+        if controller is None:
+            from controller_fmu.native.build import LINUX64, build_native_fmu, controller_model
+
+            try:
+                controller = build_native_fmu(
+                    controller_model(study.structure), tmp, 2, platforms=(LINUX64,)
+                )
+            except (OSError, RuntimeError) as exc:
+                raise UsageError(
+                    f"cannot build the native controller (give --controller): {exc}"
+                ) from exc
+        if not controller.is_file():
+            raise UsageError(f"FMU not found: {controller}")
+        if _fmu_structure(controller) != study.structure:
+            raise UsageError(
+                f"{args.parameters} is for {study.structure}; {controller.name} is "
+                f"{_fmu_structure(controller)}"
+            )
+        result = run_margins(
+            controller,
+            plant,
+            spec=spec,
+            targets=study.targets,
+            controller_parameters=values,
+            plant_parameters=plant_values,
+            connections=study.connections,
+            constants=constants,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            output_dir=args.output_dir,
+            progress=not args.no_progress,
+            title=f"{args.parameters.name}: {controller.name} on {plant.name}",
+        )
+    print(result.summary)
+    print(result.headline())
+    print(f"written: {args.output_dir / 'margins.csv'}, margins.md, margins.png")
+    return EXIT_OK if result.passed else EXIT_FAILED
+
+
 def cmd_margins(args: argparse.Namespace) -> int:
     import dataclasses
     import tempfile
@@ -417,6 +494,8 @@ def cmd_margins(args: argparse.Namespace) -> int:
     from mtn_fmu.presets import preset
     from mtn_fmu.scenario import Connections
 
+    if args.parameters is not None:
+        return _margins_tuned(args)
     chosen = preset(args.preset)
     spec = MarginSpec.quick() if args.quick else MarginSpec()
     changes: dict = {}
@@ -673,6 +752,21 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
     g.add_argument("--output-dir", type=Path, default=Path("out/margins"))
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.add_argument(
+        "--parameters",
+        type=Path,
+        default=None,
+        help="a file of mtn-fmu tune: the study of the plant it was tuned for (--plant), its "
+        "controller values and structure, cases scaled to its step and input range",
+    )
+    g.add_argument(
+        "--vary",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="with --parameters: a plant parameter to perturb (repeatable; default: every "
+        "real parameter that is not an initial state)",
+    )
     g.set_defaults(func=cmd_margins)
 
     tu = sub.add_parser(

@@ -57,9 +57,11 @@ __all__ = [
     "MarginSpec",
     "MarginTargets",
     "MarginsResult",
+    "TunedStudy",
     "margin_cases",
     "plant_constants",
     "run_margins",
+    "tuned_study",
 ]
 
 ParameterValue = float | int | bool | str
@@ -103,6 +105,9 @@ class MarginSpec:
     scenarios: tuple[StudyScenario, ...] = field(
         default_factory=lambda: (SCENARIOS["step"], SCENARIOS["tracking"])
     )
+    #: the ``u`` limit case as a range ``(u_min, u_max)`` instead of ``+-u_limit`` (a
+    #: tuned plant's: its own input range narrowed)
+    u_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         def need(ok: bool, name: str, rule: str, value: object) -> None:
@@ -133,6 +138,13 @@ class MarginSpec:
             math.isfinite(self.u_limit) and self.u_limit > 0, "u_limit", "must be > 0", self.u_limit
         )
         need(bool(self.scenarios), "scenarios", "must not be empty", self.scenarios)
+
+    @property
+    def u_bound(self) -> float:
+        """The largest ``|u|`` the ``u`` limit case allows."""
+        if self.u_range is not None:
+            return max(abs(self.u_range[0]), abs(self.u_range[1]))
+        return self.u_limit
 
     @property
     def quantization(self) -> float:
@@ -272,15 +284,26 @@ class MarginsResult:
         )
 
 
+def _initial_state(name: str) -> bool:
+    """Whether a parameter's name says it is an initial state (``x0..``, ``.._0``,
+    ``.._start``, ``theta0``-like), not a physical constant."""
+    import re
+
+    return bool(
+        name.startswith("x0") or name.endswith(("_0", "_start")) or re.fullmatch(r"[a-z]+0", name)
+    )
+
+
 def plant_constants(plant_fmu: str | Path) -> dict[str, float]:
     """The plant's physical constants: its Real parameters with a finite, non-zero start
-    value, without the initial state (names starting ``x0``)."""
+    value, without the initial state (names starting ``x0``, ending ``_0`` or ``_start``,
+    or a lower-case word and ``0``)."""
     from fmpy import read_model_description
 
     md = read_model_description(str(plant_fmu))
     out = {}
     for v in md.modelVariables:
-        if v.causality != "parameter" or v.type != "Real" or v.name.startswith("x0"):
+        if v.causality != "parameter" or v.type != "Real" or _initial_state(v.name):
             continue
         value = float(v.start) if v.start is not None else math.nan
         if math.isfinite(value) and value != 0.0:
@@ -312,6 +335,16 @@ def margin_cases(spec: MarginSpec, constants: Mapping[str, float]) -> list[Margi
     )
     for d in spec.delays:
         cases.append(MarginCase("delay", f"{d} sample(s) of delay", delay=d))
+    if spec.u_range is not None:
+        lo, hi = spec.u_range
+        cases.append(
+            MarginCase(
+                "u_limit",
+                f"u in [{lo:.4g}, {hi:.4g}]",
+                controller_parameters=(("control.u_min", lo), ("control.u_max", hi)),
+            )
+        )
+        return cases
     limit = spec.u_limit
     cases.append(
         MarginCase(
@@ -460,7 +493,7 @@ def run_margins(
         bar.close()
     wall = time.perf_counter() - t0
 
-    rows = _rows(tasks, cases, list(bases), outcomes, targets, spec.u_limit)
+    rows = _rows(tasks, cases, list(bases), outcomes, targets, spec.u_bound)
     summary = _summary(rows, spec, targets, title)
     used = 1 if len(tasks) <= first + 1 else (workers or _cpu_count())
     result = MarginsResult(tuple(rows), summary, None, wall, used)
@@ -472,6 +505,122 @@ def run_margins(
         (out / "margins.md").write_text(summary, "utf-8")
         result = dataclasses.replace(result, output_dir=out)
     return result
+
+
+@dataclass(frozen=True)
+class TunedStudy:
+    """The margins study of a plant commissioned by ``mtn-fmu tune``, from its file."""
+
+    spec: MarginSpec
+    targets: MarginTargets
+    controller_parameters: dict[str, ParameterValue]
+    structure: Any  #: mtn_fmu.parameters.ControllerStructure
+    connections: Connections
+    plant: str  #: the plant FMU's file name, as the file records it
+
+
+def tuned_study(path: str | Path, quick: bool = False) -> TunedStudy:
+    """The study for the plant a parameters file of ``mtn-fmu tune`` was made for: its
+    controller values and structure, its connections, and cases scaled to the plant:
+
+    * the scenarios are the check's step of ``y_step`` from the output at rest and its sine
+      (0.4 ``y_step`` around the middle of the move at the frequency it was checked at),
+      at the file's sample time;
+    * noise of 1e-6, 1e-5, 1e-4 times ``y_step``; 16 bits over ``4 y_step``;
+    * the ``u`` limit case: the input range narrowed by 12.5 % of its span at each end;
+    * targets in proportion: final and mean errors within 4 % of ``y_step`` (the check's
+      sine target, 10 % of its amplitude; its step target is 1 %), ``u`` ripples in
+      proportion to the input span (the hydraulic study's over its span of 10).
+
+    ``quick``: as :meth:`MarginSpec.quick` (two factors, four variants, two noise levels,
+    the largest delay), the sine one period after its transient.
+
+    Raises
+    ------
+    ValueError
+        The file is not a parameters file of ``mtn-fmu tune`` (no ``[tune]`` table with
+        the step, the output at rest, the sample time and the input range).
+    """
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+
+    from mtn_fmu.reference import SineReference, StepReference
+    from mtn_fmu.tune import read_parameters_file
+
+    path = Path(path)
+    tuned = read_parameters_file(path)
+    table = tomllib.loads(path.read_text("utf-8")).get("tune", {})
+    need = ("y_step", "output_at_rest", "sample_time", "u_limits", "connections")
+    missing = [k for k in need if k not in table]
+    if missing or tuned.structure is None:
+        raise ValueError(
+            f"{path} is not a file of mtn-fmu tune (its [tune] table lacks "
+            f"{', '.join(missing) or '[structure]'}); --parameters needs one"
+        )
+    y_step, y0, h = (
+        float(table["y_step"]),
+        float(table["output_at_rest"]),
+        float(table["sample_time"]),
+    )
+    lo, hi = (float(v) for v in table["u_limits"])
+    step_time = float(table.get("step_time", 100.0 / float(table.get("bandwidth", 1.0 / h))))
+    omega = float(table.get("sine_omega", float(table.get("bandwidth", 1.0)) / 12.0))
+    period = 2.0 * math.pi / omega
+    sine_time = float(table.get("sine_time", step_time + 2.0 * period))
+    if quick:
+        sine_time = min(sine_time, step_time + period)
+    whole = lambda t: h * max(1, round(t / h))  # noqa: E731 - whole samples
+    scenarios = (
+        StudyScenario(
+            "step", f"step of {y_step:g}", StepReference(y0 + y_step), whole(step_time), h
+        ),
+        StudyScenario(
+            "tracking",
+            f"sine 0.4 x {y_step:g} at {omega:.3g} rad/s",
+            SineReference(y0 + 0.5 * y_step, 0.4 * y_step, omega),
+            whole(sine_time),
+            h,
+        ),
+    )
+    span = hi - lo
+    base = MarginSpec.quick() if quick else MarginSpec()
+    spec = dataclasses.replace(
+        base,
+        noise_levels=tuple(level * y_step for level in base.noise_levels),
+        travel=4.0 * y_step,
+        scenarios=scenarios,
+        u_range=(lo + 0.125 * span, hi - 0.125 * span),
+        u_limit=max(abs(lo), abs(hi)),
+    )
+    defaults = MarginTargets()
+    targets = MarginTargets(
+        final_error=0.04 * y_step,
+        plant_rmse_ratio=defaults.plant_rmse_ratio,
+        nominal_ripple=defaults.nominal_ripple * span / 10.0,
+        moderate_noise=defaults.moderate_noise * y_step,
+        noise_rmse_ratio=defaults.noise_rmse_ratio,
+        noise_ripple=defaults.noise_ripple * span / 10.0,
+        mean_error=0.04 * y_step,
+    )
+    out_name, in_name = _connection_names(table["connections"])
+    connections = Connections(
+        plant_to_controller=((out_name, "y"),), controller_to_plant=(("u", in_name),)
+    )
+    return TunedStudy(
+        spec, targets, dict(tuned.values), tuned.structure, connections, str(table.get("plant", ""))
+    )
+
+
+def _connection_names(pairs: Sequence[str]) -> tuple[str, str]:
+    """``(plant output, plant input)`` of the file's ``["out -> y", "u -> in"]``."""
+    try:
+        out_name = pairs[0].split("->")[0].strip()
+        in_name = pairs[1].split("->")[1].strip()
+    except (IndexError, AttributeError) as exc:
+        raise ValueError(f"the file's connections {pairs!r} are not 'out -> y', 'u -> in'") from exc
+    return out_name, in_name
 
 
 def _cpu_count() -> int:

@@ -1736,6 +1736,7 @@ def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
         f"reference_bandwidth = {_toml_value(d.reference_bandwidth)}",
         f"y_step = {_toml_value(d.y_step)}",
         f"y_step_derived = {_toml_value(f.move_derived)}",
+        *_check_lengths(result),
         f"max_rate = {_toml_value(d.max_rate)}",
         f"max_accel = {_toml_value(d.max_accel)}",
         f"time_scale = {_toml_value(f.time_scale)}",
@@ -1756,6 +1757,21 @@ def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n", "utf-8")
     return path
+
+
+def _check_lengths(result: TuneResult) -> list[str]:
+    """``step_time``, ``sine_time``, ``sine_omega`` of the check, as TOML lines (what
+    ``mtn-fmu margins --parameters`` runs again)."""
+    lines = []
+    for c in result.checks:
+        if c.trace is None or not len(c.trace):
+            continue
+        if c.name == "step":
+            lines.append(f"step_time = {_toml_value(float(c.trace['time'][-1]))}")
+        elif c.name == "sine" and c.metrics:
+            lines.append(f"sine_time = {_toml_value(float(c.trace['time'][-1]))}")
+            lines.append(f"sine_omega = {_toml_value(float(c.metrics['omega']))}")
+    return lines
 
 
 def read_parameters_file(path: str | Path) -> TunedParameters:
