@@ -239,13 +239,18 @@ def run_study(
 
 
 def true_point_gains(key: str, result: TuneResult) -> tuple[float, ...]:
-    """The new plants' true ``B_n`` at the outputs where ``tune`` identified them (their
-    linearisations); empty for the others."""
-    if key not in NEW_PLANTS:
-        return ()
-    from plant_models.c_plants import linearisation
+    """The true ``B_n`` at the outputs where ``tune`` identified the example plants at two
+    points: the new plants' linearisations, the actuator arm's ``B_2(y)`` at rest (its
+    friction aside); empty for the others."""
+    from plant_models.c_plants import EXAMPLE_PLANTS, linearisation
 
-    return tuple(linearisation(key, p.output).input_gain for p in result.findings.points)
+    points = result.findings.points
+    if key in NEW_PLANTS:
+        return tuple(linearisation(key, p.output).input_gain for p in points)
+    if key == "n2_nonlinear" and len(points) > 1:
+        plant = EXAMPLE_PLANTS[key]
+        return tuple(plant.gain(plant.parameters, p.output) for p in points)
+    return ()
 
 
 def _true_gain(key: str, result: TuneResult) -> float:

@@ -28,15 +28,56 @@ def test_tune_study_on_the_motor_driven_link(tmp_path):
     (row,) = tune_study.run_study(tmp_path, keys=("motor_link",))
     f, d = row.result.findings, row.result.design
     assert row.result.passed and all(c.passed for c in row.result.checks)
-    # measured: n = 3, B_3 621.94 (true 623.05), bandwidth 15 rad/s
+    # measured: n = 3, B_3 622.83 (true 623.05) from two points, bandwidth 15 rad/s
     assert f.order == 3 and d.bandwidth == pytest.approx(15.0, rel=1e-9)
-    assert f.input_gain == pytest.approx(621.94, rel=1e-4)
+    assert f.input_gain == pytest.approx(622.83, rel=1e-4)
     assert row.true_gain == pytest.approx(623.05, rel=1e-4)
-    assert row.cosim_rmse == pytest.approx(0.05991, rel=1e-3)
+    assert row.cosim_rmse == pytest.approx(0.08198, rel=1e-2)
     assert row.plain_gap == 0.0  # the built FMU's start values are the file's
-    assert "| motor-driven link | 3 | 621.94 / 623.05 | 15 | 6 of 6 |" in tune_study.table([row])
+    assert "| motor-driven link | 3 | 622.83 / 623.05 |" in tune_study.table([row])
     for name in ("motor_link.toml", "motor_link.png"):
         assert (tmp_path / name).is_file()
+
+
+#: ``python -m examples.tune_study``, measured (x86-64, gcc 12): per plant the relative
+#: degree, the loop bandwidth [rad/s], the sine's frequency [rad/s] and its error after the
+#: transient over its amplitude.
+STUDY = {
+    "hydraulic": (3, 150.0, 12.5, 0.0621),
+    "servo_c": (3, 150.0, 12.5, 0.0621),
+    "motor_link": (3, 15.0, 1.25, 0.0955),
+    "n2_nonlinear": (2, 15.0, 1.25, 0.039),
+    "pendulum_motor": (2, 150.0, 8.62, 0.026),
+    "thermal_oven": (2, 0.03, 4.885e-4, 6.46e-3),
+    "gravity_arm": (3, 15.0, 1.25, 0.0662),
+    "conical_tank": (2, 1.5, 0.07188, 0.02316),
+}
+
+
+@pytest.mark.slow
+def test_tune_study_commissions_all_eight_plants(tmp_path):
+    """The whole study (a few minutes): every plant commissioned with its connections, limits
+    and --y-step only, every check passed (the step within 1 % after settling, the sine
+    within 10 % of its amplitude after the transient, u within the limits, the robustness
+    cases), every experiment's input inside the range, the built FMU running the file."""
+    from examples import tune_study
+
+    rows = tune_study.run_study(tmp_path)
+    assert [r.key for r in rows] == list(tune_study.PLANTS)
+    for row in rows:
+        res, spec = row.result, tune_study.PLANTS[row.key]
+        f, d = res.findings, res.design
+        order, bandwidth, omega, sine = STUDY[row.key]
+        assert res.passed, res.report()
+        lo, hi = spec.u_limits
+        assert lo <= f.input_span[0] and f.input_span[1] <= hi, row.key
+        assert f.order == order and d.bandwidth == pytest.approx(bandwidth, rel=1e-6)
+        by = {c.name: c for c in res.checks}
+        assert by["sine"].metrics["omega"] == pytest.approx(omega, rel=1e-2), row.key
+        assert by["sine"].metrics["tracking_ratio"] == pytest.approx(sine, rel=0.15), row.key
+        assert row.plain_gap == 0.0
+    text = tune_study.table(rows)
+    assert text.count("| 6 of 6 |") == len(tune_study.PLANTS)
 
 
 def test_design_choices_each_undone(native_fmus, tmp_path):

@@ -27,11 +27,10 @@ from mtn_fmu.tune import (
 )
 from plant_models.hydraulic import HydraulicParameters
 
-
 #: Measured on the hydraulic plant (x86-64, gcc 12): 1/B_n at the end of the x0.5 and x2
 #: runs over the prior, and the sine's error after its transient over its amplitude.
-INV_B_HALF = 1.929
-INV_B_DOUBLE = 0.4955
+INV_B_HALF = 1.930
+INV_B_DOUBLE = 0.4942
 SINE_HYDRAULIC = 0.0621
 
 
@@ -182,10 +181,10 @@ def test_limits_that_cannot_hold_the_output(tuned):
 
     f = dataclasses.replace(tuned.findings, chain=(-169.0, *tuned.findings.chain[1:]))
     request = TuneRequest(tuned.request.plant_fmu, u_min=-1e-5, u_max=1e-5, y_step=1.0)
-    with pytest.raises(TuneError, match="cannot hold the output 1 away from 0.*--y-step"):
+    with pytest.raises(TuneError, match=r"cannot hold the output 1 away from 0.*--y-step"):
         design(f, request)
     unstable = dataclasses.replace(tuned.findings, poles=(complex(1e3, 0),))
-    with pytest.raises(TuneError, match="unstable pole at \\+1e\\+03.*--sample-time"):
+    with pytest.raises(TuneError, match=r"unstable pole at \+1e\+03.*--sample-time"):
         design(unstable, tuned.request)
 
 
@@ -248,9 +247,51 @@ def test_parameters_file_errors(tmp_path):
         read_parameters_file(tmp_path / "missing.toml")
 
 
-#: The new plants of ``plant_models/c`` as the study commissions them (connections,
-#: limits, the step) and what ``tune`` measured on them: the relative degree, ``B_n`` at
-#: its two operating points, the sine's frequency, the step's and the sine's errors.
+#: The new plants of ``plant_models/c`` as ``examples/tune_study.py`` commissions them
+#: (connections, limits, ``--y-step``) and what ``tune`` measured there: the relative
+#: degree, ``B_n`` at its two operating points, the sine's frequency [rad/s] and its error
+#: after the transient over its amplitude.
 NEW_PLANTS = {
-    "thermal_oven": (60.0, 2, NEW_FIGURES_OVEN := None),
+    "thermal_oven": (60.0, 2, (3.093e-6, 3.998e-6), 4.885e-4, 6.46e-3),
+    "gravity_arm": (1.0, 3, (142.9, 161.6), 1.25, 0.0662),
+    "conical_tank": (0.6, 2, (0.02262, 0.01687), 0.07188, 0.02316),
 }
+
+
+@pytest.mark.parametrize("name", list(NEW_PLANTS))
+def test_commissioning_a_new_plant(name, tmp_path):
+    """The oven (one-sided heater, starting at 20 degC, time constants of 35 and 450 s), the
+    arm against gravity (n = 3, over most of its range), the conical tank (B_n falls 2.2
+    times over the move): identified at two points of the move against their true
+    linearisations, every experiment inside the input range, the check passed."""
+    from plant_models.c_plants import EXAMPLE_PLANTS, build_example_plant, linearisation
+
+    y_step, order, gains, omega, sine = NEW_PLANTS[name]
+    spec = EXAMPLE_PLANTS[name]
+    lo, hi = spec.u_limits
+    request = TuneRequest(
+        build_example_plant(name, tmp_path), output=spec.output, input=spec.input,
+        u_min=lo, u_max=hi, y_step=y_step,
+    )  # fmt: skip
+    result = tune(request, work_dir=tmp_path)
+    f = result.findings
+    assert result.passed, result.report()
+    assert f.order == order and f.restore == "instance"  # none has FMU state
+    assert f.step_test is not None and f.step_test.settled
+    assert lo <= f.input_span[0] and f.input_span[1] <= hi
+    assert len(f.points) == 2
+    for point, pinned in zip(f.points, gains, strict=True):
+        assert point.input_gain == pytest.approx(pinned, rel=2e-3)
+        truth = linearisation(name, point.output).input_gain
+        assert point.input_gain == pytest.approx(truth, rel=0.25)  # measured: within 23 %
+    assert f.points[0].output < f.y0 + 0.5 * y_step < f.points[1].output
+    by = {c.name: c for c in result.checks}
+    assert by["sine"].metrics["omega"] == pytest.approx(omega, rel=1e-3)
+    assert by["sine"].metrics["tracking_ratio"] == pytest.approx(sine, rel=0.1)
+    assert by["sine"].metrics["tracking_ratio"] <= 0.1  # the target, printed
+    for c in result.checks:
+        assert lo <= c.metrics["u_min"] and c.metrics["u_max"] <= hi
+        if c.name != "sine":
+            assert c.metrics["settled_ratio"] <= 0.01
+    text = result.report()
+    assert "experiments" in text and "s of plant time" in text and "spread" in text
