@@ -295,3 +295,54 @@ def test_commissioning_a_new_plant(name, tmp_path):
             assert c.metrics["settled_ratio"] <= 0.01
     text = result.report()
     assert "experiments" in text and "s of plant time" in text and "spread" in text
+
+
+def test_the_move_derived_from_a_one_sided_plant(tmp_path):
+    """The oven with no --y-step: its heater rests at u_min = 0 and its output at 20 degC;
+    the move is derived from a step of 80 % of the heater's range (half the change it
+    holds), printed, and the check passes; no input leaves [0, 2000]."""
+    from plant_models.c_plants import build_example_plant
+
+    plant = build_example_plant("thermal_oven", tmp_path)
+    output = tmp_path / "oven.toml"
+    code, out, err = _cli(
+        "tune", "--plant", str(plant), "--feedback", "temperature->y", "--drive", "u->power",
+        "--u-min", "0", "--u-max", "2000", "--output", str(output),
+    )  # fmt: skip
+    assert code == 0, err
+    assert "the move, derived from the plant: 50.46" in out  # measured
+    assert "u applied in [0, 1600]" in out and output.is_file()
+    text = output.read_text()
+    assert "y_step_derived = true" in text and "input_applied = [0.0, 1600.0" in text
+
+
+def test_margins_of_a_commissioned_plant(tmp_path):
+    """``mtn-fmu margins --parameters``: the study of the plant the file was tuned for, with
+    a controller of its n (2 here, built), two of its own constants varied, the cases scaled
+    to its step and input range."""
+    from plant_models.c_plants import build_example_plant
+
+    plant = build_example_plant("pendulum_motor", tmp_path)
+    result = tune(
+        TuneRequest(plant, output="angle", input="voltage", u_min=-10, u_max=10, y_step=0.1)
+    )
+    assert result.passed and result.design.structure.n == 2
+    path = write_tuned_parameters(result, tmp_path / "pendulum.toml")
+    code, out, err = _cli(
+        "margins", "--parameters", str(path), "--plant", str(plant), "--quick",
+        "--vary", "k_t", "--vary", "R_m", "--workers", "1", "--no-progress",
+        "--output-dir", str(tmp_path / "m"),
+    )  # fmt: skip
+    assert code in (0, 1), err  # 1: some run misses a target (the summary says which)
+    assert "k_t x0.5" in out and "R_m x2" in out and "theta0" not in out
+    assert "u in [-7.5, 7.5]" in out  # the u limit case: the range narrowed by 12.5 %
+    assert (tmp_path / "m" / "margins.csv").is_file()
+    # an unknown name, a file that is not tune's
+    code, _, err = _cli(
+        "margins", "--parameters", str(path), "--plant", str(plant), "--vary", "nope",
+    )  # fmt: skip
+    assert code == 2 and "not a real parameter" in err
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[parameters]\n"control.k" = 2.0\n')
+    code, _, err = _cli("margins", "--parameters", str(bad), "--plant", str(plant))
+    assert code == 2 and "not a file of mtn-fmu tune" in err
