@@ -36,6 +36,8 @@ VARIANTS = [
     {"reference.max_accel": 100.0},
     {**LIMITS, "reference.order": 3},
     {**LIMITS, "reference.start": "reference", "reference.bandwidth": 1000.0},
+    {**LIMITS, "reference.lead": 2},
+    {**LIMITS, "reference.lead": 1, "reference.bandwidth": 150.0, "reference.order": 5},
 ]
 
 
@@ -105,8 +107,8 @@ def test_native_shapes_like_the_core(make, loop, changes):
     native = ctrl.run({"y": y, "y_ref": r}, OUTPUTS)
     python = _core_run(_core(changes), y, r)
     _assert_close(native, python)
-    # the shaping acted: x_d' reached the rate limit where one is set
-    if "reference.max_rate" in changes:
+    # the shaping acted: x_d' reached the rate limit where one is set (the leads go beyond)
+    if "reference.max_rate" in changes and not changes.get("reference.lead"):
         assert np.max(np.abs(native[:, 2])) == pytest.approx(
             changes["reference.max_rate"], rel=1e-6
         )
@@ -173,6 +175,15 @@ def test_native_limits_tuned_between_steps(make, loop):
             "reference.max_accel must be a finite number >= 0 (0: no limit), got inf",
         ),
         (
+            {"reference.max_accel": 1.0, "reference.lead": 3},
+            "reference.lead must be 0, 1 or 2, got 3",
+        ),
+        (
+            {"reference.max_rate": 1.0, "reference.lead": 1},
+            "reference.lead makes up for the prefilter's lag with the shaped reference's velocity "
+            "and acceleration: it needs reference.max_accel > 0, got 1",
+        ),
+        (
             {"reference.mode": "external", "reference.max_accel": 3.0},
             "reference.max_accel shapes the filtered reference: it must be 0 with reference.mode "
             "'external', got 3.0",
@@ -186,3 +197,20 @@ def test_native_refuses_invalid_limits_with_the_core_s_message(make, changes, me
     ctrl = make(2)
     assert ctrl.initialize(**changes) != 0
     assert any(message in text for _, _, text in ctrl.records)
+
+
+def test_built_fmus_cosimulate_the_shaped_loop(built_fmus, native_fmus):
+    """The Python FMU and the native one, driven by FMPy with the hydraulic plant FMU, on
+    the step of ``examples/shaping_demo.py`` against the pure-Python loop."""
+    from mtn_fmu.cosim import cosimulate
+
+    ref = StepReference(1.0, 0.01, 0.0)
+    changes = {"reference.max_rate": 7.85, "reference.max_accel": 802.0, "reference.lead": 2}
+    pure = simulate_closed_loop(_core(changes), HydraulicServo(), ref, 0.2)
+    for controller in (built_fmus[0], native_fmus[("MTNController", 2)]):
+        run = cosimulate(controller, built_fmus[1], ref, 0.2, controller_parameters=changes)
+        assert len(run.time) == len(pure.time)
+        for name in ("y", "u", "nu", "inv_b_hat", "w_norm"):
+            scale = float(np.abs(pure[name]).max())
+            assert np.abs(run[name] - pure[name]).max() <= TOLERANCE * scale, name
+        assert np.max(np.abs(run["u"])) <= 0.25  # the demo's headroom
