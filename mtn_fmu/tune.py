@@ -5,22 +5,31 @@ The plant is a black box: :func:`tune` knows only the FMU, the connections and t
 limits (:class:`TuneRequest`). It
 
 1. **experiments** on the plant from its initial state each time (FMU state get/set where
-   the FMU supports it, a fresh instance where it does not): a run at the rest input
-   (noise and drift), then doublets of 30 % of the half range, doubled in length until the
-   response reaches half the step (:func:`identify`);
-2. **identifies** from the response to the doublet the chain form (7) of the paper linearised
-   at the initial state, ``d^n y/dt^n = a_1 y + .. + a_n y^(n-1) + B_n u``, by least squares
+   the FMU supports it, a fresh instance where it does not), every input clipped to
+   ``[u_min, u_max]``: a run at the rest input (noise and drift); a step test that finds
+   the plant's time scale (held until the output settles; the cap is a number of samples,
+   a slow plant is sampled longer); doublets sized by it, around the rest for an
+   integrating or unstable plant, at two points of the move (reached by a ramped input)
+   for one that settles (:func:`identify`);
+2. **identifies** from the responses to the doublets the chain form (7) of the paper
+   linearised there, ``d^n y/dt^n = a_1 y + .. + a_n y^(n-1) + B_n u``, by least squares
    on state-variable-filtered signals (Young 1981), for each order ``n`` in turn; the
-   relative degree is the lowest order that explains the response (:class:`Findings`);
+   relative degree is the lowest order that explains the response (:class:`Findings`,
+   one :class:`OperatingPoint` per point, their spread);
 3. **designs** the controller (:func:`design`): the package defaults, which are tuned for the
    paper's plant at the loop bandwidth ``omega_c = 150`` rad/s, scaled in time by
    ``omega_c`` and in the input by ``B_n``; ``omega_c`` is the largest bandwidth the sample
-   time, the measured noise and the input range allow (README, "Commissioning");
-4. **checks** the design in co-simulation against the plant FMU (:func:`check`): a step and
-   a sine within the user's range, and the robustness cases of the margins study that do not
-   need the plant's constants: measurement noise, a sample of extra delay, the plant's input
-   gain times 0.5 and 2 (through a scaled drive). A design that fails is retried at a lower
-   bandwidth; if none passes, the result says what failed.
+   time and the measured noise allow; the reference shaped (``reference.max_rate``,
+   ``reference.max_accel``, ``reference.lead``: :mod:`mtn_fmu.shaping`) so that a step of
+   ``y_step`` keeps ``u`` in its room with half the gain, the prefilter fast against the
+   plant's time scale (README, "Commissioning");
+4. **checks** the design in co-simulation against the plant FMU (:func:`check`): a step of
+   ``y_step`` (its error after settling within 1 % of it), a sine of ``0.4 y_step`` at the
+   plant's time scale (its error after the transient within 10 % of its amplitude), and the
+   robustness cases of the margins study that do not need the plant's constants:
+   measurement noise, a sample of extra delay, the plant's input gain times 0.5 and 2
+   (through a scaled drive). A design that fails is retried at a lower bandwidth; the one
+   that passed most runs is kept; if none passes, the result says what failed.
 
 :func:`write_tuned_parameters` writes the result as a TOML file of FMU parameter values by
 name (with the findings and the check's figures in a ``[tune]`` table), which ``mtn-fmu

@@ -334,9 +334,11 @@ def test_margins_of_a_commissioned_plant(tmp_path):
         "--output-dir", str(tmp_path / "m"),
     )  # fmt: skip
     assert code in (0, 1), err  # 1: some run misses a target (the summary says which)
-    assert "k_t x0.5" in out and "R_m x2" in out and "theta0" not in out
-    assert "u in [-7.5, 7.5]" in out  # the u limit case: the range narrowed by 12.5 %
-    assert (tmp_path / "m" / "margins.csv").is_file()
+    assert "# Margins: pendulum.toml" in out
+    runs = (tmp_path / "m" / "margins.csv").read_text()
+    assert "k_t x0.5" in runs and "R_m x2" in runs and "theta0" not in runs
+    assert "u in [-7.5, 7.5]" in runs  # the u limit case: the range narrowed by 12.5 %
+    assert "noise std 1e-06" in runs  # 1e-5 of the step of 0.1
     # an unknown name, a file that is not tune's
     code, _, err = _cli(
         "margins", "--parameters", str(path), "--plant", str(plant), "--vary", "nope",
