@@ -576,6 +576,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
     except TuneError as exc:
         print(f"mtn-fmu tune: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except (ValueError, RuntimeError, ArithmeticError) as exc:  # not the user's input
+        print(f"mtn-fmu tune: internal failure ({type(exc).__name__}): {exc}", file=sys.stderr)
+        return EXIT_FAILED
     print(result.report())
     if args.plot:
         print(f"plot: {result.plot(args.plot)}")
