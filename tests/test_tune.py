@@ -348,3 +348,20 @@ def test_margins_of_a_commissioned_plant(tmp_path):
     bad.write_text('[parameters]\n"control.k" = 2.0\n')
     code, _, err = _cli("margins", "--parameters", str(bad), "--plant", str(plant))
     assert code == 2 and "not a file of mtn-fmu tune" in err
+
+
+def test_an_internal_failure_exits_1(hydraulic, tmp_path, monkeypatch):
+    """A failure inside tune that is not the user's input (an invalid value the design rules
+    made, say) exits 1 saying so, not 2 with a parameter message."""
+    import mtn_fmu.tune
+
+    def broken(*args, **kwargs):
+        raise ValueError("scaling.u_scale must be a finite number > 0, got 0.0")
+
+    monkeypatch.setattr(mtn_fmu.tune, "tune", broken)
+    code, _, err = _cli(
+        "tune", "--plant", str(hydraulic), "--u-min", "0", "--u-max", "5",
+        "--output", str(tmp_path / "x.toml"),
+    )  # fmt: skip
+    assert code == 1 and "internal failure (ValueError)" in err
+    assert not (tmp_path / "x.toml").exists()
