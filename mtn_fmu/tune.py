@@ -950,11 +950,11 @@ def plant_time_scale(findings: Findings, omega: float) -> float:
 
 
 #: The check's sine is at most this fraction of the loop bandwidth. The issue asks for a
-#: third; measured on the hydraulic plant (its slowest pole is the integrator's, so the
-#: loop sets the sine): the tracking error of a sine of 0.4 y_step is 21 % of its
-#: amplitude at w_c/3 (13 % in the core with the shaping's lead), 12 % at w_c/6, 6.2 % at
-#: w_c/12 (it grows in proportion to the frequency: the loop's own lag). A twelfth keeps the
-#: 10 % target on plants whose poles are all faster than the loop.
+#: third; measured on the hydraulic plant (native FMUs, the shaping's lead on; its slowest
+#: pole is the integrator's, so the loop sets the sine): the tracking error of a sine of
+#: 0.4 y_step after its transient is 26 % of its amplitude at w_c/3 (the sine slowed to
+#: 39.6 rad/s by the input room), 17 % at w_c/6, 3.7 % at w_c/12: the loop's own lag. A
+#: twelfth keeps the 10 % target on plants whose poles are all faster than the loop.
 LOOP_SHARE = 1.0 / 12.0
 
 

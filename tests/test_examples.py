@@ -32,7 +32,7 @@ def test_tune_study_on_the_motor_driven_link(tmp_path):
     assert f.order == 3 and d.bandwidth == pytest.approx(15.0, rel=1e-9)
     assert f.input_gain == pytest.approx(622.83, rel=1e-4)
     assert row.true_gain == pytest.approx(623.05, rel=1e-4)
-    assert row.cosim_rmse == pytest.approx(0.08198, rel=1e-2)
+    assert row.cosim_rmse == pytest.approx(0.07755, rel=1e-2)
     assert row.plain_gap == 0.0  # the built FMU's start values are the file's
     assert "| motor-driven link | 3 | 622.83 / 623.05 |" in tune_study.table([row])
     for name in ("motor_link.toml", "motor_link.png"):
@@ -43,14 +43,14 @@ def test_tune_study_on_the_motor_driven_link(tmp_path):
 #: degree, the loop bandwidth [rad/s], the sine's frequency [rad/s] and its error after the
 #: transient over its amplitude.
 STUDY = {
-    "hydraulic": (3, 150.0, 12.5, 0.0621),
-    "servo_c": (3, 150.0, 12.5, 0.0621),
-    "motor_link": (3, 15.0, 1.25, 0.0955),
-    "n2_nonlinear": (2, 15.0, 1.25, 0.039),
-    "pendulum_motor": (2, 150.0, 8.62, 0.026),
-    "thermal_oven": (2, 0.03, 4.885e-4, 6.46e-3),
-    "gravity_arm": (3, 15.0, 1.25, 0.0662),
-    "conical_tank": (2, 1.5, 0.07188, 0.02316),
+    "hydraulic": (3, 150.0, 12.5, 0.03685),
+    "servo_c": (3, 150.0, 12.5, 0.03685),
+    "motor_link": (3, 15.0, 1.25, 0.07109),
+    "n2_nonlinear": (2, 15.0, 1.25, 0.02011),
+    "pendulum_motor": (2, 150.0, 8.615, 2.739e-4),
+    "thermal_oven": (2, 0.03, 4.885e-4, 6.123e-4),
+    "gravity_arm": (3, 15.0, 1.25, 0.04052),
+    "conical_tank": (2, 1.5, 0.07188, 0.009468),
 }
 
 

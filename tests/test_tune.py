@@ -29,9 +29,9 @@ from plant_models.hydraulic import HydraulicParameters
 
 #: Measured on the hydraulic plant (x86-64, gcc 12): 1/B_n at the end of the x0.5 and x2
 #: runs over the prior, and the sine's error after its transient over its amplitude.
-INV_B_HALF = 1.930
-INV_B_DOUBLE = 0.4942
-SINE_HYDRAULIC = 0.0621
+INV_B_HALF = 1.933
+INV_B_DOUBLE = 0.4973
+SINE_HYDRAULIC = 0.03685
 
 
 @pytest.fixture(scope="module")
@@ -88,12 +88,12 @@ def test_the_design_passes_its_check(tuned):
     assert by["input gain x2"].metrics["inv_b_ratio"] == pytest.approx(INV_B_DOUBLE, rel=1e-2)
     assert by["step"].metrics["settled_ratio"] < 1e-5
     # the sine: 0.4 of the step at 1/12 of the loop bandwidth (the integrator's plant has
-    # no slower pole), its error after the transient measured 6.2 % of the amplitude
+    # no slower pole), its error after the transient measured 3.7 % of the amplitude
     assert by["sine"].metrics["omega"] == pytest.approx(12.5)
     assert by["sine"].metrics["tracking_ratio"] == pytest.approx(SINE_HYDRAULIC, rel=0.05)
     for c in tuned.checks:
         assert -5.0 <= c.metrics["u_min"] and c.metrics["u_max"] <= 5.0
-    # the shaping keeps the step's u well inside the range (measured 1.14 of 5)
+    # the shaping keeps the step's u well inside the range (measured 1.86 of 5)
     assert by["step"].metrics["u_max"] < 2.5
 
 
@@ -252,9 +252,9 @@ def test_parameters_file_errors(tmp_path):
 #: degree, ``B_n`` at its two operating points, the sine's frequency [rad/s] and its error
 #: after the transient over its amplitude.
 NEW_PLANTS = {
-    "thermal_oven": (60.0, 2, (3.093e-6, 3.998e-6), 4.885e-4, 6.46e-3),
-    "gravity_arm": (1.0, 3, (142.9, 161.6), 1.25, 0.0662),
-    "conical_tank": (0.6, 2, (0.02262, 0.01687), 0.07188, 0.02316),
+    "thermal_oven": (60.0, 2, (3.093e-6, 3.998e-6), 4.885e-4, 6.12e-4),
+    "gravity_arm": (1.0, 3, (142.9, 161.6), 1.25, 0.04052),
+    "conical_tank": (0.6, 2, (0.02262, 0.01687), 0.07188, 0.009468),
 }
 
 
