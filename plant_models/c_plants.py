@@ -282,8 +282,8 @@ def linearisation(
     )
 
 
-#: The example plants by name. ``B_n`` (``input_gain``) spans 0.27 to 3.8e4 here; with the
-#: hydraulic plant's 3.16e6 the input gains cover more than 7 decades.
+#: The example plants by name. ``B_n`` (``input_gain``) spans 4e-6 (the oven) to 3.8e4
+#: here; with the hydraulic plant's 3.16e6 the input gains cover almost 12 decades.
 EXAMPLE_PLANTS: Mapping[str, ExamplePlant] = MappingProxyType(
     {
         p.name: p

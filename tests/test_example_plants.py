@@ -599,7 +599,7 @@ def test_input_gains_span_five_decades() -> None:
     """With the hydraulic plant's ``f23``, the input gains cover more than 5 decades."""
     gains = [spec.input_gain for spec in EXAMPLE_PLANTS.values()]
     gains.append(HydraulicParameters().f23)
-    assert math.log10(max(gains) / min(gains)) >= 5.0  # measured 7.07
+    assert math.log10(max(gains) / min(gains)) >= 5.0  # measured 11.9 (the oven's 4e-6)
 
 
 def linearised_poles(name: str) -> NDArray[np.complex128]:
