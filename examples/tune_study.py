@@ -174,6 +174,9 @@ class StudyRow:
     cosim_rmse: float
     cosim_final: float
     plain_gap: float  #: largest |y_plain - y_cosim| over the step
+    parameters: Path | None = None  #: the tuned file
+    controller: Path | None = None  #: the controller FMU built with it
+    plant: Path | None = None  #: the plant FMU
 
 
 def run_study(
@@ -233,9 +236,39 @@ def run_study(
                 run.metrics().rmse,
                 float(abs(y[-1] - target)),
                 float(np.max(np.abs(y_plain - y))),
+                path,
+                controller,
+                plants[key],
             )
         )
     return rows
+
+
+def margins_quick(row: StudyRow, output_dir: str | Path, workers: int | None = None) -> str:
+    """``mtn-fmu margins --parameters FILE --quick`` on a row's plant: the study's headline
+    and the groups' verdicts, one line (:func:`mtn_fmu.margins.tuned_study`)."""
+    from mtn_fmu.margins import plant_constants, run_margins, tuned_study
+
+    if row.parameters is None or row.controller is None or row.plant is None:
+        raise ValueError(f"{row.key}: the row carries no file and FMUs")
+    study = tuned_study(row.parameters, quick=True)
+    result = run_margins(
+        row.controller,
+        row.plant,
+        spec=study.spec,
+        targets=study.targets,
+        controller_parameters=study.controller_parameters,
+        connections=study.connections,
+        constants=plant_constants(row.plant),
+        workers=workers,
+        output_dir=Path(output_dir) / f"margins_{row.key}",
+        title=f"{row.key} (tuned)",
+    )
+    groups: dict[str, list[bool]] = {}
+    for r in result.rows:
+        groups.setdefault(r.case.group, []).append(not r.failures)
+    cells = ", ".join(f"{g} {sum(v)}/{len(v)}" for g, v in groups.items())
+    return f"{PLANTS[row.key].label}: {result.headline()} ({cells})"
 
 
 def true_point_gains(key: str, result: TuneResult) -> tuple[float, ...]:
@@ -381,6 +414,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--plants", nargs="+", choices=tuple(PLANTS), default=tuple(PLANTS), help="a subset"
     )
+    parser.add_argument(
+        "--margins",
+        nargs="*",
+        choices=tuple(PLANTS),
+        default=None,
+        help="also the quick margins study of these tuned plants (none given: the new three)",
+    )
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     rows = run_study(args.output_dir, args.plants)
@@ -392,6 +432,12 @@ def main(argv: list[str] | None = None) -> None:
     if "hydraulic" in args.plants:
         print()
         print(hydraulic_side_by_side(args.output_dir))
+    if args.margins is not None:
+        chosen = args.margins or [k for k in NEW_PLANTS if k in args.plants]
+        print("\nmargins --parameters --quick:")
+        for row in rows:
+            if row.key in chosen:
+                print(f"- {margins_quick(row, args.output_dir)}")
     gains = [r.result.findings.input_gain for r in rows]
     print(
         f"\ninput gains span {math.log10(max(gains) / min(gains)):.1f} decades; "

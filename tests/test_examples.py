@@ -78,6 +78,15 @@ def test_tune_study_commissions_all_eight_plants(tmp_path):
         assert row.plain_gap == 0.0
     text = tune_study.table(rows)
     assert text.count("| 6 of 6 |") == len(tune_study.PLANTS)
+    # margins --parameters --quick on the new plants (the README's summary): measured
+    by_key = {r.key: r for r in rows}
+    for key, (runs, missed) in {
+        "thermal_oven": (52, 2),  # emissivity x2 > 1: the FMU refuses it
+        "gravity_arm": (56, 1),  # the sine's u ripple with noise of 1e-5 of the step
+        "conical_tank": (40, 2),  # c_out x2: the pump cannot hold the end of the move
+    }.items():
+        line = tune_study.margins_quick(by_key[key], tmp_path, workers=2)
+        assert f"{runs} runs in" in line and f"{missed} run(s) miss a target" in line, line
 
 
 def test_design_choices_each_undone(native_fmus, tmp_path):
