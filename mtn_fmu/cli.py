@@ -585,6 +585,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if not result.passed:
         failed = [f"{c.name} ({'; '.join(c.failures)})" for c in result.checks if not c.passed]
         print(f"mtn-fmu tune: no design passed the check: {', '.join(failed)}", file=sys.stderr)
+        print(
+            "mtn-fmu tune: what could change: a smaller --y-step, a wider --u-min/--u-max, a "
+            "lower --bandwidth, or a shorter --sample-time (see the report above)",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
     print(f"parameters: {write_tuned_parameters(result, args.output)}")
     return EXIT_OK

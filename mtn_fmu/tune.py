@@ -1176,8 +1176,11 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     # and its braking (below the one that holds the end): measured holding inputs
     u_start = findings.holding_input(findings.y0)
     headroom = 0.5 * min(request.u_max - u_start, u_start - request.u_min)
-    if y_step is None:  # the largest step the input range allows at this bandwidth, halved
-        y_step = 0.25 * headroom * b / (peak * (ratio * omega) ** n)
+    if y_step is None:  # the largest step the input range allows at this bandwidth, halved,
+        # and never one the noise cannot resolve
+        y_step = max(
+            0.25 * headroom * b / (peak * (ratio * omega) ** n), 1000.0 * findings.noise_std
+        )
     if len(findings.holding) >= 2:  # a plant that settles: the inputs measured to hold it
         hold = findings.holding_input(findings.y0 + y_step)
         how = "the measured holding inputs, extrapolated, give"
