@@ -330,7 +330,7 @@ def test_margins_of_a_commissioned_plant(tmp_path):
     path = write_tuned_parameters(result, tmp_path / "pendulum.toml")
     code, out, err = _cli(
         "margins", "--parameters", str(path), "--plant", str(plant), "--quick",
-        "--vary", "k_t", "--vary", "R_m", "--workers", "1", "--no-progress",
+        "--vary", "k_t", "--vary", "R_m", "--runs", "1", "--workers", "1", "--no-progress",
         "--output-dir", str(tmp_path / "m"),
     )  # fmt: skip
     assert code in (0, 1), err  # 1: some run misses a target (the summary says which)
