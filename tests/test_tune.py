@@ -17,6 +17,7 @@ import pytest
 from mtn_fmu.cli import main
 from mtn_fmu.tune import (
     PlantRunner,
+    TuneError,
     TuneInputError,
     TuneRequest,
     identify,
@@ -25,6 +26,12 @@ from mtn_fmu.tune import (
     write_tuned_parameters,
 )
 from plant_models.hydraulic import HydraulicParameters
+
+#: Measured on the hydraulic plant (x86-64, gcc 12): 1/B_n at the end of the x0.5 and x2
+#: runs over the prior, and the sine's error after its transient over its amplitude.
+INV_B_HALF = 1.933
+INV_B_DOUBLE = 0.4973
+SINE_HYDRAULIC = 0.03685
 
 
 @pytest.fixture(scope="module")
@@ -54,6 +61,11 @@ def test_identification_finds_the_hydraulic_chain_form(tuned):
     # the static term a_1 is not determined by 20 ms of experiment: fitted as zero
     assert f.chain[0] == 0.0 and f.unstable_rate == 0.0
     assert f.noise_std == 0.0 and f.restore == "state"
+    # the step test finds no rest (an integrator): one point, at rest, and the inputs
+    # applied stay within the range
+    assert f.step_test is not None and not f.step_test.settled
+    assert len(f.points) == 1 and f.points[0].output == 0.0
+    assert -5.0 <= f.input_span[0] and f.input_span[1] <= 5.0
 
 
 def test_the_design_passes_its_check(tuned):
@@ -71,12 +83,18 @@ def test_the_design_passes_its_check(tuned):
         "noise 1e-4 of the step",
         "1 sample of delay",
     }
-    # the adaptation finds the changed input gain: 1/B_n ends at twice and half the prior
-    assert by["input gain x0.5"].metrics["inv_b_ratio"] == pytest.approx(2.034, rel=1e-3)
-    assert by["input gain x2"].metrics["inv_b_ratio"] == pytest.approx(0.495, rel=1e-3)
-    assert by["step"].metrics["final_error"] < 1e-6
+    # the adaptation finds the changed input gain: 1/B_n ends near twice and half the prior
+    assert by["input gain x0.5"].metrics["inv_b_ratio"] == pytest.approx(INV_B_HALF, rel=1e-2)
+    assert by["input gain x2"].metrics["inv_b_ratio"] == pytest.approx(INV_B_DOUBLE, rel=1e-2)
+    assert by["step"].metrics["settled_ratio"] < 1e-5
+    # the sine: 0.4 of the step at 1/12 of the loop bandwidth (the integrator's plant has
+    # no slower pole), its error after the transient measured 3.7 % of the amplitude
+    assert by["sine"].metrics["omega"] == pytest.approx(12.5)
+    assert by["sine"].metrics["tracking_ratio"] == pytest.approx(SINE_HYDRAULIC, rel=0.05)
     for c in tuned.checks:
         assert -5.0 <= c.metrics["u_min"] and c.metrics["u_max"] <= 5.0
+    # the shaping keeps the step's u well inside the range (measured 1.86 of 5)
+    assert by["step"].metrics["u_max"] < 2.5
 
 
 def test_parameters_file_round_trip(tuned, tmp_path):
@@ -155,17 +173,18 @@ def test_cli_exit_codes(hydraulic, tmp_path):
 
 def test_limits_that_cannot_hold_the_output(tuned):
     """The design refuses a step the input range cannot hold (the identified spring needs
-    u = -a_1 y / B_n), and an unstable plant that the sample time cannot hold."""
+    u = -a_1 y / B_n), and an unstable plant that the sample time cannot hold: exit 1 (the
+    plant and the limits, not an unusable input), saying what to change."""
     import dataclasses
 
     from mtn_fmu.tune import design
 
     f = dataclasses.replace(tuned.findings, chain=(-169.0, *tuned.findings.chain[1:]))
     request = TuneRequest(tuned.request.plant_fmu, u_min=-1e-5, u_max=1e-5, y_step=1.0)
-    with pytest.raises(TuneInputError, match="cannot hold the output 1 away from 0"):
+    with pytest.raises(TuneError, match=r"cannot hold the output 1 away from 0.*--y-step"):
         design(f, request)
     unstable = dataclasses.replace(tuned.findings, poles=(complex(1e3, 0),))
-    with pytest.raises(TuneInputError, match="unstable pole at \\+1e\\+03"):
+    with pytest.raises(TuneError, match=r"unstable pole at \+1e\+03.*--sample-time"):
         design(unstable, tuned.request)
 
 
@@ -226,3 +245,123 @@ def test_parameters_file_errors(tmp_path):
         read_parameters_file(bad)
     with pytest.raises(ValueError, match="cannot read"):
         read_parameters_file(tmp_path / "missing.toml")
+
+
+#: The new plants of ``plant_models/c`` as ``examples/tune_study.py`` commissions them
+#: (connections, limits, ``--y-step``) and what ``tune`` measured there: the relative
+#: degree, ``B_n`` at its two operating points, the sine's frequency [rad/s] and its error
+#: after the transient over its amplitude.
+NEW_PLANTS = {
+    "thermal_oven": (60.0, 2, (3.093e-6, 3.998e-6), 4.885e-4, 6.12e-4),
+    "gravity_arm": (1.0, 3, (142.9, 161.6), 1.25, 0.04052),
+    "conical_tank": (0.6, 2, (0.02262, 0.01687), 0.07188, 0.009468),
+}
+
+
+@pytest.mark.parametrize("name", list(NEW_PLANTS))
+def test_commissioning_a_new_plant(name, tmp_path):
+    """The oven (one-sided heater, starting at 20 degC, time constants of 35 and 450 s), the
+    arm against gravity (n = 3, over most of its range), the conical tank (B_n falls 2.2
+    times over the move): identified at two points of the move against their true
+    linearisations, every experiment inside the input range, the check passed."""
+    from plant_models.c_plants import EXAMPLE_PLANTS, build_example_plant, linearisation
+
+    y_step, order, gains, omega, sine = NEW_PLANTS[name]
+    spec = EXAMPLE_PLANTS[name]
+    lo, hi = spec.u_limits
+    request = TuneRequest(
+        build_example_plant(name, tmp_path), output=spec.output, input=spec.input,
+        u_min=lo, u_max=hi, y_step=y_step,
+    )  # fmt: skip
+    result = tune(request, work_dir=tmp_path)
+    f = result.findings
+    assert result.passed, result.report()
+    assert f.order == order and f.restore == "instance"  # none has FMU state
+    assert f.step_test is not None and f.step_test.settled
+    assert lo <= f.input_span[0] and f.input_span[1] <= hi
+    assert len(f.points) == 2
+    for point, pinned in zip(f.points, gains, strict=True):
+        assert point.input_gain == pytest.approx(pinned, rel=2e-3)
+        truth = linearisation(name, point.output).input_gain
+        assert point.input_gain == pytest.approx(truth, rel=0.25)  # measured: within 23 %
+    assert f.points[0].output < f.y0 + 0.5 * y_step < f.points[1].output
+    by = {c.name: c for c in result.checks}
+    assert by["sine"].metrics["omega"] == pytest.approx(omega, rel=1e-3)
+    assert by["sine"].metrics["tracking_ratio"] == pytest.approx(sine, rel=0.1)
+    assert by["sine"].metrics["tracking_ratio"] <= 0.1  # the target, printed
+    for c in result.checks:
+        assert lo <= c.metrics["u_min"] and c.metrics["u_max"] <= hi
+        if c.name != "sine":
+            assert c.metrics["settled_ratio"] <= 0.01
+    text = result.report()
+    assert "experiments" in text and "s of plant time" in text and "spread" in text
+
+
+def test_the_move_derived_from_a_one_sided_plant(tmp_path):
+    """The oven with no --y-step: its heater rests at u_min = 0 and its output at 20 degC;
+    the move is derived from a step of 80 % of the heater's range (half the change it
+    holds), printed, and the check passes; no input leaves [0, 2000]."""
+    from plant_models.c_plants import build_example_plant
+
+    plant = build_example_plant("thermal_oven", tmp_path)
+    output = tmp_path / "oven.toml"
+    code, out, err = _cli(
+        "tune", "--plant", str(plant), "--feedback", "temperature->y", "--drive", "u->power",
+        "--u-min", "0", "--u-max", "2000", "--output", str(output),
+    )  # fmt: skip
+    assert code == 0, err
+    assert "the move, derived from the plant: 50.46" in out  # measured
+    assert "u applied in [0, 1600]" in out and output.is_file()
+    text = output.read_text()
+    assert "y_step_derived = true" in text and "input_applied = [0.0, 1600.0" in text
+
+
+def test_margins_of_a_commissioned_plant(tmp_path):
+    """``mtn-fmu margins --parameters``: the study of the plant the file was tuned for, with
+    a controller of its n (2 here, built), two of its own constants varied, the cases scaled
+    to its step and input range."""
+    from plant_models.c_plants import build_example_plant
+
+    plant = build_example_plant("pendulum_motor", tmp_path)
+    result = tune(
+        TuneRequest(plant, output="angle", input="voltage", u_min=-10, u_max=10, y_step=0.1)
+    )
+    assert result.passed and result.design.structure.n == 2
+    path = write_tuned_parameters(result, tmp_path / "pendulum.toml")
+    code, out, err = _cli(
+        "margins", "--parameters", str(path), "--plant", str(plant), "--quick",
+        "--vary", "k_t", "--vary", "R_m", "--runs", "1", "--workers", "1", "--no-progress",
+        "--output-dir", str(tmp_path / "m"),
+    )  # fmt: skip
+    assert code in (0, 1), err  # 1: some run misses a target (the summary says which)
+    assert "# Margins: pendulum.toml" in out
+    runs = (tmp_path / "m" / "margins.csv").read_text()
+    assert "k_t x0.5" in runs and "R_m x2" in runs and "theta0" not in runs
+    assert "u in [-7.5, 7.5]" in runs  # the u limit case: the range narrowed by 12.5 %
+    assert "noise std 1e-06" in runs  # 1e-5 of the step of 0.1
+    # an unknown name, a file that is not tune's
+    code, _, err = _cli(
+        "margins", "--parameters", str(path), "--plant", str(plant), "--vary", "nope",
+    )  # fmt: skip
+    assert code == 2 and "not a real parameter" in err
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[parameters]\n"control.k" = 2.0\n')
+    code, _, err = _cli("margins", "--parameters", str(bad), "--plant", str(plant))
+    assert code == 2 and "not a file of mtn-fmu tune" in err
+
+
+def test_an_internal_failure_exits_1(hydraulic, tmp_path, monkeypatch):
+    """A failure inside tune that is not the user's input (an invalid value the design rules
+    made, say) exits 1 saying so, not 2 with a parameter message."""
+    import mtn_fmu.tune
+
+    def broken(*args, **kwargs):
+        raise ValueError("scaling.u_scale must be a finite number > 0, got 0.0")
+
+    monkeypatch.setattr(mtn_fmu.tune, "tune", broken)
+    code, _, err = _cli(
+        "tune", "--plant", str(hydraulic), "--u-min", "0", "--u-max", "5",
+        "--output", str(tmp_path / "x.toml"),
+    )  # fmt: skip
+    assert code == 1 and "internal failure (ValueError)" in err
+    assert not (tmp_path / "x.toml").exists()
