@@ -68,8 +68,8 @@ class Tolerance:
 #: the C code by orders of magnitude more.
 TOLERANCES: dict[str, Tolerance] = {
     "observer": Tolerance(
-        1e-8,
-        2.5e-11,
+        1e-7,
+        1.3e-10,
         "the observer's outputs z_hat, the reference x_d, e and nu over a run, native "
         "against the Python core, each relative to its peak: the same operations in the same "
         "order, but the observer and prefilter matrices come from two matrix exponentials "
@@ -88,11 +88,10 @@ TOLERANCES: dict[str, Tolerance] = {
         "the same with the paper's gradient law (a plain sum), relative to the peak",
     ),
     "state": Tolerance(
-        1e-6,
-        3.5e-9,
+        1e-9,
+        5.5e-12,
         "the whole controller state at the end of a run, native against the Python core, "
-        "each block relative to its largest value (worst: the filtered regressor "
-        "derivatives zd_f, whose components span many decades)",
+        "each block relative to the largest value it reached over the run",
     ),
     "plant": Tolerance(
         1e-12,

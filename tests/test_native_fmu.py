@@ -425,11 +425,19 @@ def test_controller_back_to_back_with_the_python_core(make, recorded, scenario, 
     ctrl = make("MTNController", version)
     assert ctrl.initialize() == 0
     native_out = ctrl.run({"y": y, "y_ref": r}, EXACT + CLOSE)
-    python_out, core = _python_outputs(y, r)
+    # the Python core, recording how large each value of its state gets over the run
+    core = MTNController()
+    python_out = np.empty((len(y), len(EXACT) + len(CLOSE)))
+    state_peak = np.zeros(core.layout.size)
+    for k in range(len(y)):
+        core.step(y[k], r[k])
+        o = core.outputs
+        python_out[k] = (*o.z_hat, *o.x_d, o.e, o.nu, o.u, o.inv_b_hat, o.a_over_b_hat, o.w_norm)
+        np.maximum(state_peak, np.abs(core.get_state().vector), out=state_peak)
     _assert_back_to_back(native_out, python_out)
-    # the whole state at the end, each block relative to its largest value (the filtered u
-    # to the run's largest u; each estimate z_hat[i] to its own peak over the run: F's last
-    # row has entries of w^n, so the highest derivative's rounding is large in absolute terms)
+    # the whole state at the end, each value relative to the largest its block reached over
+    # the run (at the end of a step the filtered derivatives are round-off of their peak,
+    # and each z_hat[i] relative to its own: F's last row has entries of w^n)
     state = ControllerState.from_bytes(ctrl.portable_state())
     assert state.structure == core.structure
     ours, theirs = state.vector, core.get_state().vector
@@ -438,12 +446,11 @@ def test_controller_back_to_back_with_the_python_core(make, recorded, scenario, 
             continue
         sl = getattr(core.layout, block)
         if block == "z_hat":
-            for i, (a, b) in enumerate(zip(ours[sl], theirs[sl], strict=True)):
-                peak = np.max(np.abs(python_out[:, i]))
+            values = zip(ours[sl], theirs[sl], state_peak[sl], strict=True)
+            for i, (a, b, peak) in enumerate(values):
                 assert_agrees("state", a, b, peak, label=f"z_hat[{i + 1}]")
         else:
-            peak = np.max(np.abs(python_out[:, len(EXACT)])) if block == "u_f" else 0.0
-            scale = max(np.max(np.abs(theirs[sl])), peak) or 1.0
+            scale = float(np.max(state_peak[sl])) or 1.0
             assert_agrees("state", ours[sl], theirs[sl], scale, label=block)
 
 
