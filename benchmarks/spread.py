@@ -127,12 +127,17 @@ def table(found: list[Measured]) -> str:
     for m in found:
         cells = [f"{m.worst[q]:.1e}" if q in m.worst else "-" for q in quantities]
         lines.append(f"| {m.variant.name} | " + " | ".join(cells) + " |")
-    overall = {q: max((m.worst.get(q, 0.0) for m in found), default=0.0) for q in quantities}
-    lines.append("| **worst** | " + " | ".join(f"{overall[q]:.1e}" for q in quantities) + " |")
+    overall = {
+        q: max((m.worst[q] for m in found if q in m.worst), default=None) for q in quantities
+    }
+    worst = ["-" if overall[q] is None else f"{overall[q]:.1e}" for q in quantities]
+    lines.append("| **worst** | " + " | ".join(worst) + " |")
     limits = [f"{TOLERANCES[q].limit:g}" for q in quantities]
     lines.append("| tolerance | " + " | ".join(limits) + " |")
-    margins = [TOLERANCES[q].limit / overall[q] if overall[q] else float("inf") for q in quantities]
-    lines.append("| margin | " + " | ".join(f"{x:.0f}" for x in margins) + " |")
+    margins = [
+        "-" if not overall[q] else f"{TOLERANCES[q].limit / overall[q]:.0f}" for q in quantities
+    ]
+    lines.append("| margin | " + " | ".join(margins) + " |")
     return "\n".join(lines)
 
 

@@ -89,7 +89,7 @@ TOLERANCES: dict[str, Tolerance] = {
     ),
     "state": Tolerance(
         1e-9,
-        5.5e-12,
+        8.2e-12,
         "the whole controller state at the end of a run, native against the Python core, "
         "each block relative to the largest value it reached over the run",
     ),
