@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -282,7 +283,30 @@ def test_the_fmus_refuse_a_coarse_first_step_alike(built_fmus, native_fmus):
             assert exc.status == 2
         else:
             assert result["time"][-1] == 0.0
+        finally:
+            _restore_fmpy_logger_proxy()
         assert expected.encode() in logged, path.name
+
+
+#: FMPy's logger proxy (``fmpy.logging``, a C library that formats the FMI 2.0 variadic
+#: messages) keeps the last Python logger it was given in one global: ``simulate_fmu(...,
+#: logger=f)`` leaves it pointing to ``f``'s ctypes wrapper, which is freed when the call
+#: returns, so the next FMU logging through FMPy's default callbacks in this process jumps
+#: to freed memory (a segfault in a later test, found here). Giving the proxy a logger
+#: that lives as long as the process puts FMPy's default back.
+_KEPT_CALLBACKS: list[Any] = []
+
+
+def _restore_fmpy_logger_proxy() -> None:
+    from ctypes import byref
+
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, printLogMessage
+    from fmpy.logging import addLoggerProxy
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(printLogMessage)
+    _KEPT_CALLBACKS.append(callbacks)
+    addLoggerProxy(byref(callbacks))
 
 
 @pytest.mark.parametrize(
