@@ -895,7 +895,9 @@ def test_loads_and_steps_in_the_cosimulation_runner(
     """Short closed loop through ``cosimulate``: it loads, steps and returns a result.
 
     The default tuning is the hydraulic plant's, so this is no tracking test (tuning is
-    ``mtn-fmu tune``'s job); ``u`` sits on the controller's limit most of the time.
+    ``mtn-fmu tune``'s job); ``u`` sits on the controller's limit most of the time. The
+    controller samples at the plant's step (a communication step longer than its
+    ``sample_time`` is refused).
     """
     spec = EXAMPLE_PLANTS[name]
     h = float(fmpy.read_model_description(plant_fmus[name]).defaultExperiment.stepSize)
@@ -907,6 +909,7 @@ def test_loads_and_steps_in_the_cosimulation_runner(
         step_size=h,
         plant_to_controller={spec.output: "y"},
         controller_to_plant={"u": spec.input},
+        controller_parameters={"sample_time": h},
     )
     assert isinstance(result, CosimulationResult)
     assert len(result.time) == round(max(0.02, 10 * h) / h) + 1

@@ -389,7 +389,13 @@ def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_pat
     cache = tmp_path / "worker-cache"
     monkeypatch.setenv("MTN_FMU_CACHE", str(cache))
     cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        # the workers' own environment (a process pool of an earlier test may have been
+        # started before the variable was set)
+        env={"MTN_FMU_CACHE": str(cache)},
     )
     try:
         dask_table = _sweep_table(c2, p3, tmp_path / "dask", scheduler=cluster.scheduler_address)

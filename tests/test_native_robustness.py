@@ -129,6 +129,9 @@ def test_300_corrupted_states_are_refused_and_the_host_answers(flavour):
         assert result["messages"][crc] >= (60 if identifier == "MTNController" else 20)
 
 
+#: The default controller's state values (``ControllerState``).
+_STATE_SIZE = MTNController().layout.size
+
 CRAFTED = {  # the field made wrong -> what the refusal says (after "not a valid state of X: ")
     "mode": "the mode 7 is not one of the FMU's",
     "retune flag": "a flag is neither 0 nor 1",
@@ -149,9 +152,10 @@ CRAFTED_CONTROLLER = {
     "counter": "the controller's sample counter is -1.0, not a whole number >= 0",
     "counter fraction": "the controller's sample counter is 0.5, not a whole number >= 0",
     "initialised": "the controller's initialised and saturated flags are wrong",
-    "non-finite": "the controller state holds a non-finite value (at 118)",
-    "short state": "the controller state has 944 bytes of values, this configuration has 119 "
-    "float64 values",
+    # the last value of the state, and a state one value short (the layout's size)
+    "non-finite": f"the controller state holds a non-finite value (at {_STATE_SIZE - 1})",
+    "short state": f"the controller state has {8 * (_STATE_SIZE - 1)} bytes of values, this "
+    f"configuration has {_STATE_SIZE} float64 values",
 }
 CRAFTED_PLANT = {
     "model flags": "the plant state must be 3 float64 values",
