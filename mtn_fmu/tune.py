@@ -112,7 +112,7 @@ class TuneRequest:
     Attributes
     ----------
     plant_fmu : Path
-        An FMI 2.0 co-simulation FMU.
+        An FMI 2.0 or 3.0 co-simulation FMU.
     output, input : str
         The plant output fed back as ``y`` and the plant input ``u`` drives.
     u_min, u_max : float
@@ -177,14 +177,19 @@ class TuneRequest:
 
 
 class PlantRunner:
-    """The plant FMU driven open loop, each run from its initial state.
+    """The plant FMU (FMI 2.0 or 3.0 co-simulation) driven open loop, each run from its
+    initial state.
 
     ``restore`` is ``"state"`` when the FMU can get and set its state (one instance, its
     initial state set back before each run), else ``"instance"`` (a fresh instance each run).
+    The instances are made as :func:`mtn_fmu.cosim.cosimulate` makes them, their start values
+    set as it sets them (typed, checked), so both versions run the same experiments.
     """
 
     def __init__(self, request: TuneRequest, step_size: float) -> None:
         from fmpy import extract, read_model_description
+
+        from mtn_fmu.cosim import _is_pythonfmu, _needed
 
         path = request.plant_fmu
         if not path.is_file():
@@ -193,13 +198,16 @@ class PlantRunner:
             md = read_model_description(str(path), validate=True)
         except Exception as exc:  # a zip without a model description, invalid XML, ...
             raise TuneInputError(f"{path} is not a valid FMU: {exc}") from exc
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise TuneInputError(f"{path} is not an FMI 2.0 co-simulation FMU")
+        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+            raise TuneInputError(f"{path} is not an FMI 2.0 or 3.0 co-simulation FMU")
         self.description = md
+        #: the FMI version, 2 or 3
+        self.version = 2 if md.fmiVersion == "2.0" else 3
+        real = "Real" if self.version == 2 else "Float64"  # FMI 3.0's Real is Float64
         variables = {v.name: v for v in md.modelVariables}
         for name, role in ((request.output, "output"), (request.input, "input")):
             var = variables.get(name)
-            if var is None or var.causality != role or var.type != "Real":
+            if var is None or var.causality != role or var.type != real:
                 listed = [n for n, v in variables.items() if v.causality == role]
                 raise TuneInputError(
                     f"{path.name} has no Real {role} {name!r}; its {role}s are: "
@@ -210,15 +218,23 @@ class PlantRunner:
                 raise TuneInputError(f"{path.name} has no parameter {name!r}")
         self.vr_out = variables[request.output].valueReference
         self.vr_in = variables[request.input].valueReference
-        self.types = {n: v.type for n, v in variables.items()}
-        self.refs = {n: v.valueReference for n, v in variables.items()}
+        self.refs = {n: (v.valueReference, v.type) for n, v in variables.items()}
         self.request = request
         self.h = step_size
-        self.unzipped = extract(str(path))
+        self.unzipped = Path(extract(str(path), include=_needed))
+        # PythonFMU's runtime dereferences its resource file unchecked (see cosim._load)
+        script = self.unzipped / "resources" / "slavemodule.txt"
+        if _is_pythonfmu(self.unzipped, md) and not script.is_file():
+            shutil.rmtree(self.unzipped, ignore_errors=True)
+            raise TuneInputError(f"{path} is a Python FMU without resources/slavemodule.txt")
         self.restore = "state" if md.coSimulation.canGetAndSetFMUstate else "instance"
+        # FMPy's names of the state calls: fmi2GetFMUstate, fmi3GetFMUState
+        self._state = "FMUstate" if self.version == 2 else "FMUState"
         self.instances = 0
         self._fmu: Any = None
         self._initial: Any = None
+        #: the FMU's log messages since its last instance was made
+        self.log: list[str] = []
         #: the least and largest input applied to the plant in any run (inside the range)
         self.applied = (math.inf, -math.inf)
         #: the samples run, over all experiments, and the runs
@@ -226,31 +242,32 @@ class PlantRunner:
         self.runs = 0
 
     def _instantiate(self) -> Any:
-        from fmpy.fmi2 import FMU2Slave
+        from mtn_fmu.cosim import FmuLoadError, _Fmu, _instantiate, _set_parameters
 
-        fmu = FMU2Slave(
-            guid=self.description.guid,
-            unzipDirectory=self.unzipped,
-            modelIdentifier=self.description.coSimulation.modelIdentifier,
-            instanceName=f"plant{self.instances}",
-        )
+        self.log = []
+        name = f"plant{self.instances}"
         try:
-            fmu.instantiate()
-            fmu.setupExperiment(startTime=0.0)
-            fmu.enterInitializationMode()
-            for name, value in self.request.plant_parameters:
-                kind, vr = self.types[name], self.refs[name]
-                if kind == "Real":
-                    fmu.setReal([vr], [float(value)])
-                elif kind in ("Integer", "Enumeration"):
-                    fmu.setInteger([vr], [int(value)])
-                elif kind == "Boolean":
-                    fmu.setBoolean([vr], [bool(value)])
-                else:
-                    fmu.setString([vr], [str(value)])
-            fmu.exitInitializationMode()
-        except Exception as exc:  # FMPy raises FMICallException, or OSError on loading
+            fmu = _instantiate(self.description, self.unzipped, name, self.log)
+        except FmuLoadError as exc:  # no binary for this platform, or instantiate failed
             raise TuneInputError(f"the plant FMU refuses to start: {exc}") from exc
+        try:
+            if self.version == 2:
+                fmu.setupExperiment(startTime=0.0)
+                fmu.enterInitializationMode()
+            else:
+                fmu.enterInitializationMode(startTime=0.0)
+            loaded = _Fmu(self.request.plant_fmu, self.description, fmu, self.refs, self.unzipped)
+            _set_parameters(loaded, dict(self.request.plant_parameters))
+            fmu.exitInitializationMode()
+        except FmuLoadError as exc:  # a start value of the wrong type: the user's, not the FMU's
+            fmu.freeInstance()
+            raise TuneInputError(str(exc)) from exc
+        except Exception as exc:  # FMPy's FMICallException: the FMU refused a call
+            fmu.freeInstance()
+            detail = "; ".join(m for m in self.log if "[ERROR]" in m or "[FATAL]" in m)
+            raise TuneInputError(
+                f"the plant FMU refuses to start: {exc}" + (f" ({detail})" if detail else "")
+            ) from exc
         self.instances += 1
         return fmu
 
@@ -260,7 +277,8 @@ class PlantRunner:
         stop: Callable[[int, NDArray[np.float64]], bool] | None = None,
     ) -> NDArray[np.float64]:
         """``y`` at the points ``0 .. len(u)``: ``u[k]`` held over ``[t_k, t_k+1)``. A run
-        that the plant refuses part way returns what it recorded, then NaN.
+        that the plant refuses part way (or, FMI 3.0, asks to terminate) returns what it
+        recorded, then NaN.
 
         ``u`` is clipped to ``[u_min, u_max]`` (no experiment leaves the range; what was
         applied is kept in :attr:`applied`). ``stop(k, y)``, asked every 64 samples with
@@ -278,17 +296,21 @@ class PlantRunner:
             self.close()
             self._fmu = self._instantiate()
             if self.restore == "state":
-                self._initial = self._fmu.getFMUstate()
+                self._initial = getattr(self._fmu, f"get{self._state}")()
         else:
-            self._fmu.setFMUstate(self._initial)
-        fmu, h = self._fmu, self.h
+            getattr(self._fmu, f"set{self._state}")(self._initial)
+        fmu, h, v3 = self._fmu, self.h, self.version == 3
+        get, set_ = (fmu.getFloat64, fmu.setFloat64) if v3 else (fmu.getReal, fmu.setReal)
         y = np.full(len(u) + 1, np.nan)
         try:
-            y[0] = fmu.getReal([self.vr_out])[0]
+            y[0] = get([self.vr_out])[0]
             for k, value in enumerate(u):
-                fmu.setReal([self.vr_in], [float(value)])
-                fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
-                y[k + 1] = fmu.getReal([self.vr_out])[0]
+                set_([self.vr_in], [float(value)])
+                done = fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+                if v3 and done[1]:  # terminateSimulation: the state at t_k+1 is not valid
+                    self.close()
+                    return y
+                y[k + 1] = get([self.vr_out])[0]
                 self.samples += 1
                 if stop is not None and (k + 1) % 64 == 0 and stop(k + 1, y[: k + 2]):
                     return y[: k + 2]
@@ -300,7 +322,7 @@ class PlantRunner:
         if self._fmu is not None:
             try:
                 if self._initial is not None:
-                    self._fmu.freeFMUstate(self._initial)
+                    getattr(self._fmu, f"free{self._state}")(self._initial)
                 self._fmu.terminate()
             except Exception:  # a refused step may have left it unable to terminate
                 pass
