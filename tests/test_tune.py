@@ -9,6 +9,7 @@ so they hold to rounding; the checks' figures are those of the smooth default de
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 
 import numpy as np
@@ -365,3 +366,192 @@ def test_an_internal_failure_exits_1(hydraulic, tmp_path, monkeypatch):
     )  # fmt: skip
     assert code == 1 and "internal failure (ValueError)" in err
     assert not (tmp_path / "x.toml").exists()
+
+
+# --------------------------------------------------------------------------------------
+# FMI 3.0 plants (issue 20, item 4): the same experiments, findings, design and check
+
+
+def _differences(a: object, b: object, rel: float, where: str = "") -> list[str]:
+    """Where ``a`` and ``b`` differ: numbers (and arrays of them) by more than ``rel`` of
+    their size, anything else at all; dataclasses, mappings and sequences item by item."""
+    if dataclasses.is_dataclass(a) and dataclasses.is_dataclass(b):
+        a, b = dataclasses.asdict(a), dataclasses.asdict(b)  # type: ignore[arg-type]
+    if isinstance(a, dict) and isinstance(b, dict):
+        if set(a) != set(b):
+            return [f"{where}: keys {sorted(map(str, a))} != {sorted(map(str, b))}"]
+        return [d for k in a for d in _differences(a[k], b[k], rel, f"{where}.{k}")]
+    if isinstance(a, np.ndarray) and a.dtype.names:
+        if a.dtype.names != b.dtype.names:
+            return [f"{where}: columns {a.dtype.names} != {b.dtype.names}"]
+        return [d for n in a.dtype.names for d in _differences(a[n], b[n], rel, f"{where}[{n}]")]
+    if isinstance(a, (np.ndarray, list, tuple)) and not isinstance(a, str):
+        try:
+            x, y = np.asarray(a), np.asarray(b)
+        except ValueError:  # ragged: item by item
+            x = y = np.asarray(None)
+        if x.dtype.kind in "fciu" and y.dtype.kind in "fciu":
+            if x.shape != y.shape:
+                return [f"{where}: shapes {x.shape} != {y.shape}"]
+            bad = np.flatnonzero(~np.isclose(x, y, rtol=rel, atol=0.0, equal_nan=True))
+            if not len(bad):
+                return []
+            i = int(bad[0])
+            return [
+                f"{where}: {len(bad)} of {x.size} differ by more than rel {rel}, the first "
+                f"[{i}]: {x.flat[i]!r} != {y.flat[i]!r}"
+            ]
+        if len(a) != len(b):
+            return [f"{where}: lengths {len(a)} != {len(b)}"]
+        return [
+            d
+            for i, (p, q) in enumerate(zip(a, b, strict=True))
+            for d in _differences(p, q, rel, f"{where}[{i}]")
+        ]
+    if isinstance(a, (float, complex)) and not isinstance(a, bool):
+        return (
+            [] if a == pytest.approx(b, rel=rel, abs=0.0, nan_ok=True) else [f"{where}: {a} != {b}"]
+        )
+    return [] if a == b else [f"{where}: {a!r} != {b!r}"]
+
+
+#: The agreement of the FMI 3.0 plant's figures with the FMI 2.0 plant's: the same C code on
+#: the same machine (measured equal; not asserted bit for bit, the two FMI versions' calls
+#: run through different loaders).
+SAME = 1e-12
+
+
+@pytest.fixture(scope="module")
+def tuned3(native_fmus):
+    """The FMI 3.0 hydraulic plant commissioned as :func:`tuned` commissions the FMI 2.0."""
+    return tune(TuneRequest(native_fmus[("HydraulicServo", 3)], u_min=-5.0, u_max=5.0, y_step=1.0))
+
+
+def test_an_fmi3_plant_gives_the_fmi2_plants_findings_and_design(tuned, tuned3):
+    """The project's native hydraulic plant as FMI 3.0 (FMU state get/set: one instance):
+    the same experiments, findings, design and check as the FMI 2.0 plant."""
+    f2, f3 = tuned.findings, tuned3.findings
+    assert f3.restore == "state" and f3.runs == f2.runs and f3.order == 3
+    assert tuned3.passed and tuned3.attempts == tuned.attempts
+    # every finding, the experiment's input and responses included
+    assert _differences(f3, f2, SAME) == []
+    assert f3.input_gain == pytest.approx(3154882.0, rel=1e-5)  # the FMI 2.0 plant's pin
+    assert tuned3.design.structure == tuned.design.structure
+    assert _differences(tuned3.design, tuned.design, SAME) == []
+    assert _differences(tuned3.design.values(), tuned.design.values(), SAME) == []
+    # the check: an FMI 2.0 controller with the FMI 3.0 plant, every run's figures and trace
+    assert [c.name for c in tuned3.checks] == [c.name for c in tuned.checks]
+    for c3, c2 in zip(tuned3.checks, tuned.checks, strict=True):
+        assert (c3.passed, c3.failures, c3.stopped_at) == (c2.passed, c2.failures, c2.stopped_at)
+        assert _differences(c3.metrics, c2.metrics, SAME) == [], c3.name
+        assert _differences(c3.trace, c2.trace, SAME) == [], c3.name
+
+
+@pytest.fixture(scope="module")
+def c_plant3_fmu(tmp_path_factory):
+    """The hand-written FMI 3.0 C plant (Reference-FMUs style, ServoPlantC's arithmetic, no
+    FMU state), compiled once."""
+    from fmus.build_c_plant3 import build_c_plant3_fmu
+
+    return build_c_plant3_fmu(tmp_path_factory.mktemp("cplant3"))
+
+
+def _read_toml(path) -> dict:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    return tomllib.loads(path.read_text("utf-8"))
+
+
+def test_an_fmi3_plant_without_fmu_state(c_plant_fmu, c_plant3_fmu, tmp_path):
+    """A third-party-style FMI 3.0 plant that cannot get and set its state (a fresh instance
+    each run), commissioned with ``mtn-fmu tune``: the file it writes holds the findings,
+    design and check figures that ``tune`` gives for ServoPlantC, its FMI 2.0 twin."""
+    request = TuneRequest(
+        c_plant_fmu, output="piston_pos", input="valve_cmd", u_min=-5.0, u_max=5.0, y_step=1.0
+    )
+    two = tune(request)
+    assert two.passed and two.findings.restore == "instance"
+    output = tmp_path / "three.toml"
+    code, out, err = _cli(
+        "tune", "--plant", str(c_plant3_fmu), "--feedback", "piston_pos->y",
+        "--drive", "u->valve_cmd", "--u-min", "-5", "--u-max", "5", "--y-step", "1",
+        "--output", str(output),
+    )  # fmt: skip
+    assert code == 0, err
+    assert "relative degree n = 3" in out and "passed in" in out
+    three = _read_toml(output)
+    expected = _read_toml(write_tuned_parameters(two, tmp_path / "two.toml"))
+    assert three["tune"].pop("plant") == "ServoPlantC3.fmu"
+    assert expected["tune"].pop("plant") == "ServoPlantC.fmu"
+    for table in (three, expected):
+        assert table["tune"].pop("wall_time") > 0
+    assert three["tune"]["state_restore"] == "instance" and three["tune"]["passed"]
+    assert _differences(three, expected, SAME) == []
+
+
+def test_an_fmi3_plant_asking_to_terminate_ends_the_run(c_plant_fmu, c_plant3_fmu):
+    """ServoPlantC3 asks to terminate once its output passes ``stop_position``: the run keeps
+    what it recorded before (ServoPlantC's values), then NaN, and the next run starts
+    afresh."""
+    u = np.full(3000, 5.0)
+    kwargs = {"output": "piston_pos", "input": "valve_cmd", "u_min": -5.0, "u_max": 5.0}
+    with PlantRunner(TuneRequest(c_plant_fmu, **kwargs), 1e-4) as runner:
+        full = runner.run(u)
+    assert np.all(np.isfinite(full)) and full[-1] > 0.5
+    stopping = TuneRequest(c_plant3_fmu, plant_parameters=(("stop_position", 0.5),), **kwargs)
+    with PlantRunner(stopping, 1e-4) as runner:
+        first, second = runner.run(u), runner.run(u)
+        assert runner.restore == "instance" and runner.instances == 2
+    kept = int(np.count_nonzero(np.isfinite(first)))
+    assert np.all(np.isnan(first[kept:])) and kept < len(first)
+    assert full[kept - 1] <= 0.5 < full[kept]  # the step that went beyond is not recorded
+    assert _differences(first[:kept], full[:kept], SAME) == []
+    assert _differences(second, first, 0.0) == []
+
+
+#: Unusable input to ``PlantRunner`` (and ``tune``): the request, what the message says.
+PLANT_ERRORS = {
+    "unknown output": (
+        {"output": "position"},
+        "has no Real output 'position'; its outputs are: y, x[1], x[2], x[3]",
+    ),
+    "unknown input": ({"input": "y"}, "has no Real input 'y'; its inputs are: u"),
+    "unknown parameter": ({"plant_parameters": (("mass", 1.0),)}, "has no parameter 'mass'"),
+    "refused parameter": (
+        {"plant_parameters": (("m", -1.0),)},
+        "the plant FMU refuses to start: fmi2ExitInitializationMode failed with status 3 "
+        "(error). ([ERROR] plant0: invalid parameters: m must be finite and > 0, got -1.0)",
+    ),
+    "wrong type": (
+        {"plant_parameters": (("m", "heavy"),)},
+        "m is of type Real, 'heavy' is not a Real value",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(PLANT_ERRORS))
+def test_an_fmi3_plants_errors_are_the_fmi2_plants(native_fmus, case):
+    """The FMI 3.0 plant's errors say what the FMI 2.0 plant's say, with FMI 3.0's names
+    (the file, ``fmi3...``, ``Float64``): each error before any experiment, the FMU's own
+    reason quoted."""
+    kwargs, text = PLANT_ERRORS[case]
+    messages = {}
+    for version in (2, 3):
+        request = TuneRequest(native_fmus[("HydraulicServo", version)], **kwargs)
+        runner = None
+        with pytest.raises(TuneInputError) as caught:
+            with PlantRunner(request, 1e-4) as runner:
+                identify(runner, request)
+        assert runner is None or runner.samples == 0  # refused before any experiment ran
+        messages[version] = str(caught.value)
+    assert text in messages[2]
+    fmi3 = (
+        messages[2]
+        .replace("native-fmi2", "native-fmi3")
+        .replace("fmi2Exit", "fmi3Exit")
+        .replace("type Real", "type Float64")
+        .replace("a Real value", "a Float64 value")
+    )
+    assert messages[3] == fmi3
