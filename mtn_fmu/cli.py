@@ -839,7 +839,7 @@ def build_parser() -> argparse.ArgumentParser:
         "write the parameter values by FMU variable name to --output. Exit 0 a design "
         "passed its check, 1 none did (what failed on stderr), 2 unusable input.",
     )
-    tu.add_argument("--plant", required=True, help="the plant FMU (FMI 2.0 co-simulation)")
+    tu.add_argument("--plant", required=True, help="the plant FMU (FMI 2.0 or 3.0 co-simulation)")
     tu.add_argument("--feedback", action="append", default=[], metavar="PLANT_OUT->y")
     tu.add_argument("--drive", action="append", default=[], metavar="u->PLANT_IN")
     tu.add_argument("--u-min", type=float, required=True, help="lower limit of the input")

@@ -105,6 +105,7 @@ def test_libcosim_version():
 # --------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # the full 10 s step in libcosim
 def test_native_loop_is_the_delayed_core_one_sample_later(native_full, delayed_core):
     assert len(native_full["y"]) == len(delayed_core["y"]) == round(FULL / H) + 1
     _one_sample_later(native_full["y"], delayed_core["y"])  # measured 1.3e-13
@@ -119,6 +120,7 @@ def test_native_loop_is_the_delayed_core_one_sample_later(native_full, delayed_c
     assert lib.mae == pytest.approx(core.mae + (1.0 - abs(last)) / n, rel=1e-9)
 
 
+@pytest.mark.slow  # the full 10 s step in libcosim
 def test_servo_plant_loop_is_the_delayed_core_one_sample_later(servo_full, delayed_core):
     # the C servo plant integrates by RK4 sub-steps: another model, measured 1.2e-12
     _one_sample_later(servo_full["piston_pos"], delayed_core["y"], "servo_plant_y")
@@ -143,6 +145,7 @@ def test_python_fmus_in_libcosim(fmus, delayed_core, controller, plant):
     _one_sample_later(y, delayed_core["y"], quantity)
 
 
+@pytest.mark.slow  # the full 10 s steps in libcosim
 def test_libcosim_meets_table_1(native_full, servo_full):
     """The paper's MTN RMSE of the unit step (Table 1) in libcosim's fixed-step master."""
     paper_rmse = PAPER_TABLES["step"]["mtn"][0]

@@ -389,6 +389,7 @@ def test_fmu_state_carries_the_shaping():
 # -- the example -------------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # the demo's runs, about 9 s
 def test_shaping_demo_on_the_hydraulic_plant(capsys):
     from examples import shaping_demo
 

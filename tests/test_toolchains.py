@@ -554,6 +554,7 @@ def _run(command: list[str], cwd: Path):
     ],
     ids=["native-build", "native-build-other-structure"],
 )
+@pytest.mark.slow  # two full native builds (linux64 and win64), about 35 s
 def test_the_native_guides_build_commands_run(tmp_path, guide, command, made):
     """As the guide shows them (the text is checked to be there), in an empty folder; the
     FMUs they make pass ``fmpy validate`` with their dependencies declared."""

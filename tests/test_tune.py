@@ -317,6 +317,7 @@ def test_the_move_derived_from_a_one_sided_plant(tmp_path):
     assert "y_step_derived = true" in text and "input_applied = [0.0, 1600.0" in text
 
 
+@pytest.mark.slow  # a margins study, about 10 s
 def test_margins_of_a_commissioned_plant(tmp_path):
     """``mtn-fmu margins --parameters``: the study of the plant the file was tuned for, with
     a controller of its n (2 here, built), two of its own constants varied, the cases scaled
