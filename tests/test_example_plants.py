@@ -52,7 +52,7 @@ from fmpy.validation import validate_fmu
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from mtn_fmu import StepReference
+from mtn_fmu import MTNParameters, StepReference
 from mtn_fmu.cli import main
 from mtn_fmu.cosim import CosimulationResult, cosimulate
 from plant_models import HydraulicParameters, ManipulatorParameters, motor_driven_link
@@ -888,6 +888,9 @@ def test_parameters_are_fixed_after_initialisation(make) -> None:
 # ----------------------------------------------------------------------------------------
 
 
+_GAIN = MTNParameters().estimator.gain  # at the default sample time, 1e-4 s
+
+
 @pytest.mark.parametrize("name", ALL)
 def test_loads_and_steps_in_the_cosimulation_runner(
     built_fmus: tuple[Path, Path], plant_fmus: dict[str, Path], name: str
@@ -909,7 +912,8 @@ def test_loads_and_steps_in_the_cosimulation_runner(
         step_size=h,
         plant_to_controller={spec.output: "y"},
         controller_to_plant={"u": spec.input},
-        controller_parameters={"sample_time": h},
+        # the gradient-law gain scaled with it (h gain beta_s < 2, the law's stability)
+        controller_parameters={"sample_time": h, "estimator.gain": _GAIN * 1e-4 / h},
     )
     assert isinstance(result, CosimulationResult)
     assert len(result.time) == round(max(0.02, 10 * h) / h) + 1

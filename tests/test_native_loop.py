@@ -377,6 +377,13 @@ def _sweep_table(controller: Path, plant: Path, out: Path, **kwargs) -> bytes:
     return (out / "results.csv").read_bytes()
 
 
+def _loaded_loop_library() -> str | None:
+    """In a Dask worker: the loop library this process loaded (``None``: none)."""
+    import mtn_fmu.native_loop as native_loop
+
+    return native_loop._LIBRARY[0]._name if native_loop._LIBRARY else None
+
+
 def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_path, monkeypatch):
     import mtn_fmu.native_loop as native_loop
 
@@ -399,10 +406,15 @@ def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_pat
     )
     try:
         dask_table = _sweep_table(c2, p3, tmp_path / "dask", scheduler=cluster.scheduler_address)
+        # each worker process loaded the loop library itself, from its own cache
+        with distributed.Client(cluster) as client:
+            loaded = client.run(_loaded_loop_library)
     finally:
         cluster.close()
     assert dask_table == table
-    assert [p.suffix for p in cache.iterdir()] == [".so"]
+    assert len(loaded) == 2
+    for worker, path in loaded.items():
+        assert path is not None and Path(path).parent == cache, (worker, path)
     # the Python loop (the native one made unavailable in this process): the same table
     monkeypatch.setattr(native_loop, "unavailable_reason", lambda: "switched off")
     assert cosimulate(c2, p2, StepReference(1.0), 0.001).loop == "python"
