@@ -377,11 +377,12 @@ def _sweep_table(controller: Path, plant: Path, out: Path, **kwargs) -> bytes:
     return (out / "results.csv").read_bytes()
 
 
-def _loaded_loop_library() -> str | None:
-    """In a Dask worker: the loop library this process loaded (``None``: none)."""
+def _loaded_loop_library() -> str:
+    """In a Dask worker: the loop library this process loads (compiled into its cache if
+    it is not there yet)."""
     import mtn_fmu.native_loop as native_loop
 
-    return native_loop._LIBRARY[0]._name if native_loop._LIBRARY else None
+    return native_loop.load_library()._name
 
 
 def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_path, monkeypatch):
@@ -406,7 +407,7 @@ def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_pat
     )
     try:
         dask_table = _sweep_table(c2, p3, tmp_path / "dask", scheduler=cluster.scheduler_address)
-        # each worker process loaded the loop library itself, from its own cache
+        # each worker process loads the loop library itself, from its own cache
         with distributed.Client(cluster) as client:
             loaded = client.run(_loaded_loop_library)
     finally:
@@ -414,7 +415,7 @@ def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_pat
     assert dask_table == table
     assert len(loaded) == 2
     for worker, path in loaded.items():
-        assert path is not None and Path(path).parent == cache, (worker, path)
+        assert Path(path).parent == cache, (worker, path)
     # the Python loop (the native one made unavailable in this process): the same table
     monkeypatch.setattr(native_loop, "unavailable_reason", lambda: "switched off")
     assert cosimulate(c2, p2, StepReference(1.0), 0.001).loop == "python"
