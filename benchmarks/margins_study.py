@@ -6,9 +6,8 @@ each study's ``margins.csv``, ``margins.md`` and ``margins.png`` into ``docs/mar
 (committed) and prints the README's side-by-side table and each study's wall time.
 
 Run ``python benchmarks/margins_study.py [--workers 2] [--output-dir docs/margins]``: the
-default study takes under 2 minutes on two cores (482 runs of 10 s and 20 s, in
-``cosimulate``'s native loop; measured 101 s with other work on the machine), version 0.1's
-a little less (its diverging runs stop early).
+default study takes 30 s on two cores (482 runs of 10 s and 20 s, in ``cosimulate``'s
+native loop), version 0.1's 92 s.
 """
 
 from __future__ import annotations
