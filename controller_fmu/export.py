@@ -254,9 +254,20 @@ def _project_root() -> Path:
     return Path(__file__).resolve().parent.parent
 
 
+#: Non-Python files of the bundled packages that their code reads at run time. A Python FMU
+#: loaded in a process puts its ``resources/`` first on ``sys.path``, and a worker process
+#: spawned from it (Dask, multiprocessing) then imports the bundled copies: the native
+#: co-simulation loop must find its C source there too (``mtn_fmu.native_loop``).
+BUNDLED_DATA = ("controller_fmu/native/host/cosim_loop.c",)
+
+
 def _iter_package_files(package_dir: Path) -> Iterable[Path]:
     for path in sorted(package_dir.rglob("*.py")):
         if "__pycache__" not in path.parts:
+            yield path
+    for name in BUNDLED_DATA:
+        path = _project_root() / name
+        if path.is_relative_to(package_dir):
             yield path
 
 

@@ -189,6 +189,8 @@ def test_model_description_says_how_it_was_built(built_fmus):
     assert root.find("DefaultExperiment").get("stepSize") == repr(MTNParameters().sample_time)
     assert "binaries/linux64/MTNController.so" in names
     assert "resources/mtn_fmu/controller.py" in names  # the core is bundled
+    # and the native loop's source, for worker processes that import the bundled copies
+    assert "resources/controller_fmu/native/host/cosim_loop.c" in names
     theta = next(v for v in root.iter("ScalarVariable") if v.get("name") == "filter.theta")
     assert theta.find("Real").get("unit") == "s"
 
