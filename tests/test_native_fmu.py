@@ -304,15 +304,21 @@ VERSIONS = pytest.mark.parametrize("version", [2, 3])
 
 
 def _python_outputs(
-    y: NDArray[np.float64], r: NDArray[np.float64], ctrl: MTNController | None = None
+    y: NDArray[np.float64],
+    r: NDArray[np.float64],
+    ctrl: MTNController | None = None,
+    state_peak: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], MTNController]:
-    """The Python core open loop fed ``(y, r)``: outputs in ``EXACT + CLOSE`` order."""
+    """The Python core open loop fed ``(y, r)``: outputs in ``EXACT + CLOSE`` order;
+    ``state_peak``, if given, gets the largest ``|value|`` of each state entry over the run."""
     ctrl = ctrl or MTNController()
     out = np.empty((len(y), len(EXACT) + len(CLOSE)))
     for k in range(len(y)):
         ctrl.step(y[k], r[k])
         o = ctrl.outputs
         out[k] = (*o.z_hat, *o.x_d, o.e, o.nu, o.u, o.inv_b_hat, o.a_over_b_hat, o.w_norm)
+        if state_peak is not None:
+            np.maximum(state_peak, np.abs(ctrl.get_state().vector), out=state_peak)
     return out, ctrl
 
 
@@ -426,14 +432,8 @@ def test_controller_back_to_back_with_the_python_core(make, recorded, scenario, 
     assert ctrl.initialize() == 0
     native_out = ctrl.run({"y": y, "y_ref": r}, EXACT + CLOSE)
     # the Python core, recording how large each value of its state gets over the run
-    core = MTNController()
-    python_out = np.empty((len(y), len(EXACT) + len(CLOSE)))
-    state_peak = np.zeros(core.layout.size)
-    for k in range(len(y)):
-        core.step(y[k], r[k])
-        o = core.outputs
-        python_out[k] = (*o.z_hat, *o.x_d, o.e, o.nu, o.u, o.inv_b_hat, o.a_over_b_hat, o.w_norm)
-        np.maximum(state_peak, np.abs(core.get_state().vector), out=state_peak)
+    state_peak = np.zeros(MTNController().layout.size)
+    python_out, core = _python_outputs(y, r, state_peak=state_peak)
     _assert_back_to_back(native_out, python_out)
     # the whole state at the end, each value relative to the largest its block reached over
     # the run (at the end of a step the filtered derivatives are round-off of their peak,

@@ -271,19 +271,20 @@ def _build_variant(base: Platform) -> Platform:
 
 #: Linux x86-64 with the system compiler and the flags above (or a build variant, see
 #: :data:`BUILD_VARIANTS`).
-LINUX64 = Platform(
-    name="linux64",
-    fmi3_folder="x86_64-linux",
-    compiler="cc",
-    suffix=".so",
-    exe_suffix="",
-    cflags=CFLAGS,
-    libraries=("-lm",),
-    host_libraries=("-ldl", "-lm"),
-    package="gcc",
-    build_os="linux",
+LINUX64 = _build_variant(
+    Platform(
+        name="linux64",
+        fmi3_folder="x86_64-linux",
+        compiler="cc",
+        suffix=".so",
+        exe_suffix="",
+        cflags=CFLAGS,
+        libraries=("-lm",),
+        host_libraries=("-ldl", "-lm"),
+        package="gcc",
+        build_os="linux",
+    )
 )
-LINUX64 = _build_variant(LINUX64)
 
 #: Windows x64, cross-compiled with MinGW-w64 against msvcrt.dll. The same flags but
 #: ``-fPIC`` and ``-fvisibility`` (a DLL exports what is declared ``__declspec(dllexport)``,
