@@ -41,18 +41,17 @@ from mtn_fmu.paper import (
     DELAY_CHECK,
     SCENARIOS,
     TUNING_GRID,
-    ParameterValue,
     Scenario,
     Tuning,
     comparison_score,
     identifies,
     selection_key,
 )
-from mtn_fmu.parameters import ControllerStructure, MTNParameters
+from mtn_fmu.parameters import ControllerStructure, FieldValue, MTNParameters
 from mtn_fmu.simulation import simulate_closed_loop
 from plant_models import HydraulicParameters, HydraulicServo
 
-Changes = tuple[tuple[str, ParameterValue], ...]
+Changes = tuple[tuple[str, FieldValue], ...]
 _METRICS = ("rmse", "mae", "mape")
 #: Every own axis of every method, in order (a row leaves the other methods' blank).
 OWN_AXES = tuple(dict.fromkeys(n for a in APPROXIMATORS for n in TUNING_GRID.own_axes(a)))
@@ -70,7 +69,7 @@ COLUMNS = (
 )
 
 
-def _cell(value: ParameterValue) -> str:
+def _cell(value: FieldValue) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 

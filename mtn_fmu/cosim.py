@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mtn_fmu.parameters import ParameterValue
 from mtn_fmu.reference import Reference
 from mtn_fmu.simulation import SignalResult
 
@@ -37,8 +38,6 @@ __all__ = [
     "FmuLoadError",
     "cosimulate",
 ]
-
-ParameterValue = float | int | bool | str
 
 
 class FmuLoadError(ValueError):

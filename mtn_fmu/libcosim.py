@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mtn_fmu.cosim import CosimulationError, CosimulationResult, FmuLoadError
+from mtn_fmu.parameters import ParameterValue
 
 __all__ = [
     "LibcosimLoop",
@@ -41,7 +42,6 @@ __all__ = [
     "simulate_ssp_libcosim",
 ]
 
-ParameterValue = float | int | bool | str
 
 #: libcosim counts time in nanoseconds.
 _NANO = 1_000_000_000

@@ -41,6 +41,7 @@ import numpy as np
 
 from mtn_fmu.paper import SCENARIOS
 from mtn_fmu.paper import Scenario as StudyScenario
+from mtn_fmu.parameters import ParameterValue
 from mtn_fmu.scenario import (
     Connections,
     FmuSetup,
@@ -64,7 +65,6 @@ __all__ = [
     "tuned_study",
 ]
 
-ParameterValue = float | int | bool | str
 
 #: The case groups, in the order of the tables.
 GROUPS = ("nominal", "plant", "monte_carlo", "noise", "quantisation", "delay", "u_limit")

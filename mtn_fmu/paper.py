@@ -21,6 +21,7 @@ from mtn_fmu.metrics import TrackingMetrics
 from mtn_fmu.parameters import (
     HYDRAULIC_INV_B,
     ControllerStructure,
+    FieldValue,
     MTNParameters,
     iter_parameters,
 )
@@ -45,8 +46,6 @@ __all__ = [
     "identifies",
     "selection_key",
 ]
-
-ParameterValue = float | int | str | tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -98,13 +97,13 @@ class Tuning:
     values that differ from the package defaults, by their dotted (= FMU) names."""
 
     structure: ControllerStructure
-    changes: tuple[tuple[str, ParameterValue], ...] = ()
+    changes: tuple[tuple[str, FieldValue], ...] = ()
 
     def __post_init__(self) -> None:
         self.parameters()  # validate on construction
 
     @property
-    def values(self) -> dict[str, ParameterValue]:
+    def values(self) -> dict[str, FieldValue]:
         """``{name: value}``: the start values to give the controller FMU."""
         return dict(self.changes)
 
@@ -126,7 +125,7 @@ class Tuning:
 #: (README, "Reproducing the paper"); here ``A_n/B_n`` starts from nothing, as in the
 #: paper, and ``1/B_n`` from half its true value (the sign and the order of magnitude of
 #: ``B_n``, which the control law needs from the start).
-COMPARISON_SETTINGS: tuple[tuple[str, ParameterValue], ...] = (
+COMPARISON_SETTINGS: tuple[tuple[str, FieldValue], ...] = (
     ("estimator.a_over_b_init", (0.0, 0.0, 0.0)),
     ("estimator.inv_b_init", 0.5 * HYDRAULIC_INV_B),
 )
@@ -137,14 +136,14 @@ COMPARISON_SETTINGS: tuple[tuple[str, ParameterValue], ...] = (
 DELAY_CHECK = 0.5
 
 #: The package defaults by dotted name (what an own point leaves out).
-_DEFAULTS: dict[str, ParameterValue] = {
+_DEFAULTS: dict[str, FieldValue] = {
     name: value for name, value, _ in iter_parameters(MTNParameters())
 }
 
 #: One point of a method's own hyperparameters: structure fields by their name (``t``,
 #: ``centres``, ``hidden``), parameters by their dotted name; what it leaves out is the
 #: default.
-OwnPoint = tuple[tuple[str, ParameterValue], ...]
+OwnPoint = tuple[tuple[str, FieldValue], ...]
 
 
 @dataclass(frozen=True)
@@ -152,7 +151,7 @@ class TuningGrid:
     """The same search for every method: the shared axes times as many points of the
     method's own hyperparameters for every method."""
 
-    shared: tuple[tuple[str, tuple[ParameterValue, ...]], ...]
+    shared: tuple[tuple[str, tuple[FieldValue, ...]], ...]
     own: Mapping[str, tuple[OwnPoint, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -168,8 +167,8 @@ class TuningGrid:
         return tuple(names)
 
     def own_values(
-        self, structure: ControllerStructure, changes: tuple[tuple[str, ParameterValue], ...]
-    ) -> dict[str, ParameterValue]:
+        self, structure: ControllerStructure, changes: tuple[tuple[str, FieldValue], ...]
+    ) -> dict[str, FieldValue]:
         """Every own axis of the method of a point ``(structure, changes)``: the structure's
         field, or the parameter's value in ``changes`` (the default if it is not there)."""
         given = dict(changes)
@@ -180,7 +179,7 @@ class TuningGrid:
 
     def points(
         self, approximator: str
-    ) -> Iterator[tuple[ControllerStructure, tuple[tuple[str, ParameterValue], ...]]]:
+    ) -> Iterator[tuple[ControllerStructure, tuple[tuple[str, FieldValue], ...]]]:
         """``(structure, changes)`` of every grid point of ``approximator``, in grid order
         (own points outer, shared axes inner); an invalid combination raises when a
         :class:`Tuning` is made of it."""

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from mtn_fmu.validation import require, require_choice, require_number
+
 __all__ = [
     "HYDRAULIC_A_OVER_B",
     "HYDRAULIC_INV_B",
@@ -27,13 +29,20 @@ __all__ = [
     "ControllerStructure",
     "DifferentiatorParameters",
     "EstimatorParameters",
+    "FieldValue",
     "FilterParameters",
     "MTNParameters",
+    "ParameterValue",
     "ReferenceParameters",
     "ScalingParameters",
     "hurwitz_from_pole",
     "iter_parameters",
 ]
+
+#: The value of one FMU parameter, as a start value or a parameter file's entry.
+ParameterValue = float | int | bool | str
+#: The value of one field of :class:`MTNParameters`: a scalar or a vector (``control.Lambda``).
+FieldValue = ParameterValue | tuple[float, ...]
 
 APPROXIMATORS = ("mtn", "rbf", "bpnn")
 ESTIMATOR_LAWS = ("gradient", "least_squares")
@@ -57,36 +66,6 @@ HYDRAULIC_A_OVER_B = (
 
 def _param(default: Any, description: str, unit: str = "", **kw: Any) -> Any:
     return field(default=default, metadata={"description": description, "unit": unit, **kw})
-
-
-def _require(ok: bool, name: str, message: str, value: object) -> None:
-    if not ok:
-        raise ValueError(f"{name} {message}, got {value!r}")
-
-
-def _finite_positive(name: str, value: float) -> None:
-    _require(
-        isinstance(value, (int, float, np.floating))
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-        and value > 0,
-        name,
-        "must be a finite number > 0",
-        value,
-    )
-
-
-def _finite(name: str, value: float) -> None:
-    _require(
-        isinstance(value, (int, float, np.floating)) and math.isfinite(value),
-        name,
-        "must be a finite number",
-        value,
-    )
-
-
-def _choice(name: str, value: str, options: tuple[str, ...]) -> None:
-    _require(value in options, name, f"must be one of {options}", value)
 
 
 def hurwitz_from_pole(n: int, pole: float) -> tuple[float, ...]:
@@ -122,20 +101,20 @@ class ControllerStructure:
     hidden: int = _param(20, "Hidden tanh neurons of the BPNN")
 
     def __post_init__(self) -> None:
-        _require(
+        require(
             isinstance(self.n, int) and not isinstance(self.n, bool) and 1 <= self.n <= 5,
             "n",
             "must be an integer in 1..5 (Levant's gains are tabulated to order 5)",
             self.n,
         )
-        _require(
+        require(
             isinstance(self.t, int) and not isinstance(self.t, bool) and 0 <= self.t <= 6,
             "t",
             "must be an integer in 0..6",
             self.t,
         )
-        _choice("approximator", self.approximator, APPROXIMATORS)
-        _require(
+        require_choice("approximator", self.approximator, APPROXIMATORS)
+        require(
             isinstance(self.centres, int)
             and not isinstance(self.centres, bool)
             and 1 <= self.centres <= 9
@@ -144,7 +123,7 @@ class ControllerStructure:
             "must be an integer in 1..9 with centres^n <= 400",
             self.centres,
         )
-        _require(
+        require(
             isinstance(self.hidden, int)
             and not isinstance(self.hidden, bool)
             and 1 <= self.hidden <= 200,
@@ -175,14 +154,14 @@ class ApproximatorParameters:
 
     def __post_init__(self) -> None:
         for name in ("rbf_width", "rbf_span", "bp_init"):
-            _finite_positive(f"approximator.{name}", getattr(self, name))
-        _require(
+            require_number(f"approximator.{name}", getattr(self, name), minimum=0, strict=True)
+        require(
             math.isfinite(self.bp_rate) and self.bp_rate >= 0,
             "approximator.bp_rate",
             "must be a finite number >= 0",
             self.bp_rate,
         )
-        _require(
+        require(
             isinstance(self.bp_seed, int)
             and not isinstance(self.bp_seed, bool)
             and self.bp_seed >= 0,
@@ -217,14 +196,14 @@ class DifferentiatorParameters:
     )
 
     def __post_init__(self) -> None:
-        _choice("differentiator.kind", self.kind, DIFFERENTIATORS)
-        _finite_positive("differentiator.bandwidth", self.bandwidth)
-        _finite_positive("differentiator.L", self.L)
-        _choice("differentiator.input", self.input, ("error", "output"))
+        require_choice("differentiator.kind", self.kind, DIFFERENTIATORS)
+        require_number("differentiator.bandwidth", self.bandwidth, minimum=0, strict=True)
+        require_number("differentiator.L", self.L, minimum=0, strict=True)
+        require_choice("differentiator.input", self.input, ("error", "output"))
         if self.gains is not None:
             object.__setattr__(self, "gains", tuple(float(g) for g in self.gains))
             for i, g in enumerate(self.gains, start=1):
-                _finite_positive(f"differentiator.gains[{i}]", g)
+                require_number(f"differentiator.gains[{i}]", g, minimum=0, strict=True)
 
 
 @dataclass(frozen=True)
@@ -265,12 +244,12 @@ class ReferenceParameters:
     )
 
     def __post_init__(self) -> None:
-        _choice("reference.mode", self.mode, ("filter", "external"))
-        _finite_positive("reference.bandwidth", self.bandwidth)
-        _choice("reference.start", self.start, ("measurement", "reference"))
+        require_choice("reference.mode", self.mode, ("filter", "external"))
+        require_number("reference.bandwidth", self.bandwidth, minimum=0, strict=True)
+        require_choice("reference.start", self.start, ("measurement", "reference"))
         for name in ("max_rate", "max_accel"):
             value = getattr(self, name)
-            _require(
+            require(
                 isinstance(value, (int, float, np.floating))
                 and not isinstance(value, bool)
                 and math.isfinite(value)
@@ -279,19 +258,19 @@ class ReferenceParameters:
                 "must be a finite number >= 0 (0: no limit)",
                 value,
             )
-            _require(
+            require(
                 value == 0 or self.mode == "filter",
                 f"reference.{name}",
                 "shapes the filtered reference: it must be 0 with reference.mode 'external'",
                 value,
             )
-        _require(
+        require(
             isinstance(self.lead, int) and not isinstance(self.lead, bool) and 0 <= self.lead <= 2,
             "reference.lead",
             "must be 0, 1 or 2",
             self.lead,
         )
-        _require(
+        require(
             self.lead == 0 or self.max_accel > 0,
             "reference.lead",
             "makes up for the prefilter's lag with the shaped reference's velocity and "
@@ -299,7 +278,7 @@ class ReferenceParameters:
             self.lead,
         )
         if self.order is not None:
-            _require(
+            require(
                 isinstance(self.order, int) and 1 <= self.order <= 8,
                 "reference.order",
                 "must be None or an integer in 1..8 (and >= n)",
@@ -329,10 +308,10 @@ class FilterParameters:
     )
 
     def __post_init__(self) -> None:
-        _finite_positive("filter.theta", self.theta)
-        _require(self.order in (1, 2, 3), "filter.order", "must be 1, 2 or 3", self.order)
-        _choice("filter.start", self.start, ("rest", "zero"))
-        _choice("filter.zdot_source", self.zdot_source, ("filter", "differentiator"))
+        require_number("filter.theta", self.theta, minimum=0, strict=True)
+        require(self.order in (1, 2, 3), "filter.order", "must be 1, 2 or 3", self.order)
+        require_choice("filter.start", self.start, ("rest", "zero"))
+        require_choice("filter.zdot_source", self.zdot_source, ("filter", "differentiator"))
 
 
 @dataclass(frozen=True)
@@ -382,21 +361,21 @@ class EstimatorParameters:
 
     def __post_init__(self) -> None:
         for name in ("beta_f", "gamma", "ell", "gain", "w_norm_max", "ridge"):
-            _finite_positive(f"estimator.{name}", getattr(self, name))
-        _choice("estimator.law", self.law, ESTIMATOR_LAWS)
-        _require(
+            require_number(f"estimator.{name}", getattr(self, name), minimum=0, strict=True)
+        require_choice("estimator.law", self.law, ESTIMATOR_LAWS)
+        require(
             math.isfinite(self.beta_s) and self.beta_s >= 0,
             "estimator.beta_s",
             "must be a finite number >= 0",
             self.beta_s,
         )
-        _finite("estimator.inv_b_init", self.inv_b_init)
+        require_number("estimator.inv_b_init", self.inv_b_init)
         if self.a_over_b_init is not None:
             prior = tuple(float(v) for v in self.a_over_b_init)
             object.__setattr__(self, "a_over_b_init", prior)
             for i, v in enumerate(prior, start=1):
-                _finite(f"estimator.a_over_b_init[{i}]", v)
-        _require(
+                require_number(f"estimator.a_over_b_init[{i}]", v)
+        require(
             isinstance(self.inv_b_min, (int, float, np.floating))
             and math.isfinite(self.inv_b_min)
             and self.inv_b_min >= 0,
@@ -404,7 +383,7 @@ class EstimatorParameters:
             "must be a finite number >= 0",
             self.inv_b_min,
         )
-        _require(
+        require(
             isinstance(self.inv_b_max, (int, float, np.floating))
             and not math.isnan(self.inv_b_max)
             and self.inv_b_max > self.inv_b_min,
@@ -439,18 +418,18 @@ class ControlParameters:
     u_max: float = _param(math.inf, "Upper saturation limit of u", "u")
 
     def __post_init__(self) -> None:
-        _finite_positive("control.k", self.k)
-        _finite_positive("control.error_pole", self.error_pole)
+        require_number("control.k", self.k, minimum=0, strict=True)
+        require_number("control.error_pole", self.error_pole, minimum=0, strict=True)
         if self.Lambda is not None:
             lam = tuple(float(v) for v in self.Lambda)
             object.__setattr__(self, "Lambda", lam)
             for i, v in enumerate(lam, start=1):
-                _finite(f"control.Lambda[{i}]", v)
-            _require(is_hurwitz(lam), "control.Lambda", "must be Hurwitz", lam)
+                require_number(f"control.Lambda[{i}]", v)
+            require(is_hurwitz(lam), "control.Lambda", "must be Hurwitz", lam)
         for name in ("u_min", "u_max"):
             v = getattr(self, name)
-            _require(not math.isnan(v), f"control.{name}", "must not be NaN", v)
-        _require(self.u_min < self.u_max, "control.u_min", "must be < control.u_max", self.u_min)
+            require(not math.isnan(v), f"control.{name}", "must not be NaN", v)
+        require(self.u_min < self.u_max, "control.u_min", "must be < control.u_max", self.u_min)
 
     def coefficients(self, n: int) -> tuple[float, ...]:
         """``Lambda`` for order ``n`` (explicit, or from ``error_pole``)."""
@@ -485,14 +464,14 @@ class ScalingParameters:
     )
 
     def __post_init__(self) -> None:
-        _finite_positive("scaling.y_scale", self.y_scale)
-        _finite_positive("scaling.rate", self.rate)
-        _finite_positive("scaling.u_scale", self.u_scale)
+        require_number("scaling.y_scale", self.y_scale, minimum=0, strict=True)
+        require_number("scaling.rate", self.rate, minimum=0, strict=True)
+        require_number("scaling.u_scale", self.u_scale, minimum=0, strict=True)
         if self.z_scale is not None:
             zs = tuple(float(v) for v in self.z_scale)
             object.__setattr__(self, "z_scale", zs)
             for i, v in enumerate(zs, start=1):
-                _finite_positive(f"scaling.z_scale[{i}]", v)
+                require_number(f"scaling.z_scale[{i}]", v, minimum=0, strict=True)
 
     def sigmas(self, n: int) -> tuple[float, ...]:
         """``sigma_1 .. sigma_{n+1}``."""
@@ -519,7 +498,7 @@ class MTNParameters:
     approximator: ApproximatorParameters = field(default_factory=ApproximatorParameters)
 
     def __post_init__(self) -> None:
-        _finite_positive("sample_time", self.sample_time)
+        require_number("sample_time", self.sample_time, minimum=0, strict=True)
         groups = {
             "differentiator": DifferentiatorParameters,
             "reference": ReferenceParameters,
@@ -530,7 +509,7 @@ class MTNParameters:
             "approximator": ApproximatorParameters,
         }
         for name, cls in groups.items():
-            _require(isinstance(getattr(self, name), cls), name, f"must be a {cls.__name__}", None)
+            require(isinstance(getattr(self, name), cls), name, f"must be a {cls.__name__}", None)
         est = self.estimator
         # Explicit Euler of the S-term of (43) is stable when h*Gamma*beta_s*lambda_max(M) < 2,
         # with M = P for the gradient law, lambda_max(P) <= beta_f / ell by (20)-(21), and
@@ -541,7 +520,7 @@ class MTNParameters:
         else:
             bound = self.sample_time * est.gain * est.beta_s
             what = "h*gain*beta_s"
-        _require(
+        require(
             bound < 2.0,
             "estimator.gain",
             f"too large for sample_time: {what} = {bound:.3g} must be < 2",

@@ -10,11 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from mtn_fmu.parameters import ControllerStructure, MTNParameters
+from mtn_fmu.parameters import ControllerStructure, FieldValue, MTNParameters
 
 __all__ = ["PRESETS", "Preset", "preset"]
-
-ParameterValue = float | int | bool | str | tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -24,7 +22,7 @@ class Preset:
     name: str
     description: str
     structure: ControllerStructure
-    changes: tuple[tuple[str, ParameterValue], ...] = ()
+    changes: tuple[tuple[str, FieldValue], ...] = ()
 
     def __post_init__(self) -> None:
         self.parameters()  # validate on construction

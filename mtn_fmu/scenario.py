@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mtn_fmu.parameters import ParameterValue
 from mtn_fmu.reference import SineReference, StepReference, TableReference
 
 if sys.version_info >= (3, 11):
@@ -61,7 +62,6 @@ __all__ = [
     "write_signal_csv",
 ]
 
-ParameterValue = float | int | bool | str
 ScenarioReference = StepReference | SineReference | TableReference
 
 #: What the controller records when a scenario does not say (``cosimulate``'s default).

@@ -29,6 +29,8 @@ from typing import Any
 from xml.dom import minidom
 from xml.etree.ElementTree import Element, SubElement, register_namespace, tostring
 
+from mtn_fmu.parameters import ParameterValue
+
 __all__ = ["fmpy_parameter_set", "write_ssp"]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -39,7 +41,6 @@ OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP)):
     register_namespace(_prefix, _uri)
 
-ParameterValue = float | int | bool | str
 
 
 def _q(ns: str, tag: str) -> str:
