@@ -19,8 +19,8 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from mtn_fmu.scenario import load_scenario
-from mtn_fmu.sweep import run_sweep
+from mtn_fmu.studies.scenario import load_scenario
+from mtn_fmu.studies.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

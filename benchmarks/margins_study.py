@@ -1,6 +1,6 @@
 """The full margins study of the README: the package defaults beside version 0.1's.
 
-Runs ``mtn-fmu margins`` (:func:`mtn_fmu.margins.run_margins`, the native FMUs, two worker
+Runs ``mtn-fmu margins`` (:func:`mtn_fmu.studies.margins.run_margins`, the native FMUs, two worker
 processes) for the presets ``default`` and ``levant-v0.1`` on the hydraulic plant, writes
 each study's ``margins.csv``, ``margins.md`` and ``margins.png`` into ``docs/margins/<preset>/``
 (committed) and prints the README's side-by-side table and each study's wall time.
@@ -20,8 +20,8 @@ from pathlib import Path
 
 from controller_fmu.native.build import LINUX64, build_native_fmus
 from controller_fmu.variables import parameter_values
-from mtn_fmu.margins import GROUPS, MarginRow, MarginsResult, run_margins
 from mtn_fmu.presets import preset
+from mtn_fmu.studies.margins import GROUPS, MarginRow, MarginsResult, run_margins
 
 PRESETS = ("default", "levant-v0.1")
 

@@ -32,6 +32,7 @@ from controller_fmu.variables import (
     parameters_from_values,
 )
 from mtn_fmu.controller import ControllerState, MTNController
+from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import ControllerStructure
 
 
@@ -84,12 +85,12 @@ class MTNControllerSlave(Fmi2Slave):
     def advance(self, current_time: float, step_size: float) -> None:
         ctrl = self.controller
         if not (math.isfinite(current_time) and math.isfinite(step_size)):
-            raise ValueError("the communication point and step must be finite")
+            raise InputError("the communication point and step must be finite")
         if not step_size > 0.0:
-            raise ValueError(f"the communication step must be > 0, got {step_size!r} s")
+            raise InputError(f"the communication step must be > 0, got {step_size!r} s")
         refused = coarse_step_message(step_size, ctrl.h)
         if refused:
-            raise ValueError(refused)
+            raise InputError(refused)
         # a sample instant t_0 + j h in [t, t + H) (one at most): sample now, else hold (in
         # float64 as the native FMU computes it)
         position = (current_time - self.start_time) / ctrl.h

@@ -24,6 +24,8 @@ from typing import Any, Literal
 from xml.dom import minidom
 from xml.etree.ElementTree import Element, SubElement, tostring
 
+from mtn_fmu.errors import InputError, RunError
+
 __all__ = [
     "BUILD_CONFIG",
     "DefaultExperimentSpec",
@@ -70,7 +72,7 @@ class FmuVariable:
 
     def __post_init__(self) -> None:
         if self.dependencies is not None and self.causality != "output":
-            raise ValueError(f"{self.name}: only an output declares dependencies")
+            raise InputError(f"{self.name}: only an output declares dependencies")
 
     @property
     def initial(self) -> str | None:
@@ -105,7 +107,7 @@ class FmuSpec:
     def __post_init__(self) -> None:
         names = [v.name for v in self.variables]
         if len(set(names)) != len(names):
-            raise ValueError(f"{self.model_identifier}: duplicate variable names")
+            raise InputError(f"{self.model_identifier}: duplicate variable names")
 
     def value_references(self) -> dict[str, int]:
         """``name -> valueReference``: the position in the table."""
@@ -246,7 +248,7 @@ def _pythonfmu_runtime() -> tuple[Path, list[tuple[Path, str]]]:
         if lib.suffix in (".so", ".dll", ".dylib"):
             binaries.append((lib, lib.parent.name))
     if not binaries:
-        raise RuntimeError(f"no PythonFMU runtime binaries found under {here}")
+        raise RunError(f"no PythonFMU runtime binaries found under {here}")
     return here, binaries
 
 
@@ -257,7 +259,7 @@ def _project_root() -> Path:
 #: Non-Python files of the bundled packages that their code reads at run time. A Python FMU
 #: loaded in a process puts its ``resources/`` first on ``sys.path``, and a worker process
 #: spawned from it (Dask, multiprocessing) then imports the bundled copies: the native
-#: co-simulation loop must find its C source there too (``mtn_fmu.native_loop``).
+#: co-simulation loop must find its C source there too (``mtn_fmu.cosim.native_loop``).
 BUNDLED_DATA = ("controller_fmu/native/host/cosim_loop.c",)
 
 

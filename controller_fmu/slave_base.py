@@ -33,6 +33,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
 from controller_fmu.export import BUILD_CONFIG, LOG_CATEGORIES, FmuSpec, FmuVariable
+from mtn_fmu.errors import InputError
 
 __all__ = ["TableSlave"]
 
@@ -282,28 +283,28 @@ class TableSlave(Fmi2Slave):
         try:
             blob = json.loads(bytes(state).decode())
         except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-            raise ValueError(f"not a state of this FMU ({exc})") from None
+            raise InputError(f"not a state of this FMU ({exc})") from None
         if not isinstance(blob, dict) or blob.get("tag") != _STATE_TAG:
-            raise ValueError("not a state of this FMU")
+            raise InputError("not a state of this FMU")
         if blob.get("model") != self.spec.model_identifier:
-            raise ValueError(f"a state of {blob.get('model')!r}, not {self.spec.model_identifier}")
+            raise InputError(f"a state of {blob.get('model')!r}, not {self.spec.model_identifier}")
         stored = blob.pop("crc32", None)
         if stored != zlib.crc32(json.dumps(blob).encode()):
-            raise ValueError("the state is corrupt (its CRC-32 does not match)")
+            raise InputError("the state is corrupt (its CRC-32 does not match)")
         raw = blob.get("values")
         if not isinstance(raw, list) or len(raw) != len(self.values):
-            raise ValueError("state has a different number of variables")
+            raise InputError("state has a different number of variables")
         values = [self._state_value(vr, v) for vr, v in enumerate(raw)]
         if not isinstance(blob.get("initialised"), bool):
-            raise ValueError("the state's 'initialised' is not a boolean")
+            raise InputError("the state's 'initialised' is not a boolean")
         if not (blob.get("failure") is None or isinstance(blob["failure"], str)):
-            raise ValueError("the state's 'failure' is not a string")
+            raise InputError("the state's 'failure' is not a string")
         model = blob.get("state")
         if model is None:  # no model: not initialised, or its initialisation failed
             if blob["initialised"] and blob["failure"] is None:
-                raise ValueError("the state of an initialised FMU has no model state")
+                raise InputError("the state of an initialised FMU has no model state")
         elif not (blob["initialised"] and isinstance(model, str)):
-            raise ValueError("the state's model state is not a string of an initialised FMU")
+            raise InputError("the state's model state is not a string of an initialised FMU")
         return values, blob
 
     def _state_value(self, vr: int, value: Any) -> Any:
@@ -327,7 +328,7 @@ class TableSlave(Fmi2Slave):
             else:
                 return value
         name = self.spec.variables[vr].name
-        raise ValueError(f"the state's value of {name} is not a {kind}: {value!r:.80}")
+        raise InputError(f"the state's value of {name} is not a {kind}: {value!r:.80}")
 
     def _set_fmu_state(self, state: bytes) -> None:
         try:
@@ -342,7 +343,7 @@ class TableSlave(Fmi2Slave):
                 try:
                     data = base64.b64decode(blob["state"], validate=True)
                 except binascii.Error as exc:
-                    raise ValueError(f"the model state is not base64 ({exc})") from None
+                    raise InputError(f"the model state is not base64 ({exc})") from None
                 self.restore_model_state(data)
         except Exception as exc:  # reported, not raised: raising would be fmi2Fatal
             self.failure = (

@@ -16,6 +16,7 @@ from typing import Any
 
 from controller_fmu.export import DefaultExperimentSpec, FmuSpec, FmuVariable
 from mtn_fmu.controller import MTNController
+from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import (
     ControllerStructure,
     MTNParameters,
@@ -240,7 +241,7 @@ def parameters_from_values(values: dict[str, Any], structure: ControllerStructur
             changes[var.target] = (*changes.get(var.target, ()), float(value))
             continue
         if "." not in var.target and isinstance(value, float) and not math.isfinite(value):
-            raise ValueError(f"{var.target} must be finite, got {value!r}")
+            raise InputError(f"{var.target} must be finite, got {value!r}")
         changes[var.target] = value
     params = MTNParameters().replace(changes)
     params.check_structure(structure)
@@ -283,7 +284,7 @@ def parameters_from_file_values(
     table = {v.name: v for v in controller_spec(structure).variables if v.causality == "parameter"}
     unknown = [name for name in values if name not in table]
     if unknown:
-        raise ValueError(
+        raise InputError(
             f"not a parameter of the controller ({structure.n=}, {structure.t=}): "
             + ", ".join(map(repr, unknown))
         )

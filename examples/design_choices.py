@@ -20,7 +20,7 @@ from controller_fmu.native.build import LINUX64, build_native_fmus
 from mtn_fmu.cosim import CosimulationError, cosimulate
 from mtn_fmu.parameters import ControllerStructure
 from mtn_fmu.reference import StepReference
-from mtn_fmu.scenario import u_ripple
+from mtn_fmu.studies.scenario import u_ripple
 
 __all__ = ["CHOICES", "Choice", "main", "measure"]
 

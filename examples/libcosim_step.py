@@ -1,7 +1,7 @@
 """The paper's unit step (Table 1) in OSP libcosim, a third-party co-simulation master.
 
 Runs the 10 s unit step at h = 1e-4 in libcosim's fixed-step (Jacobi) algorithm
-(:mod:`mtn_fmu.libcosim`) for the six pairs of {Python controller FMU, native FMI 2.0
+(:mod:`mtn_fmu.cosim.libcosim`) for the six pairs of {Python controller FMU, native FMI 2.0
 controller FMU} x {Python plant FMU, native plant FMU, the C servo plant of the tests}, and
 prints each run's metrics, whether it meets the paper's MTN RMSE (0.0336) and its wall time.
 Then it compares the coupling with the project's own loops: ``mtn_fmu.cosim.cosimulate``
@@ -10,7 +10,7 @@ libcosim computes one sample later (the plant at rest over the first step).
 
 ``--trace-fmi-calls`` runs 5 steps of the native loop under gdb with a ``dprintf`` on every
 FMI 2.0 function and prints how often libcosim called each (it calls neither ``fmi2Reset``
-nor the FMU-state functions). ``--ssp`` writes the loop as SSP (:func:`mtn_fmu.ssp.write_ssp`,
+nor the FMU-state functions). ``--ssp`` writes the loop as SSP (:func:`mtn_fmu.cosim.ssp.write_ssp`,
 as ``mtn-fmu cosim --ssp`` does) and tries to load it with libcosim's SSP importer.
 
 Run from the repository root: ``python -m examples.libcosim_step [--stop-time 10]
@@ -35,7 +35,7 @@ from controller_fmu.build import build_all
 from controller_fmu.native.build import LINUX64, build_native_fmus
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop, tracking_metrics
 from mtn_fmu.cosim import cosimulate
-from mtn_fmu.libcosim import cosimulate_libcosim, libcosim_version
+from mtn_fmu.cosim.libcosim import cosimulate_libcosim, libcosim_version
 from mtn_fmu.metrics import TrackingMetrics
 from mtn_fmu.paper import PAPER_TABLES, SCENARIOS
 from plant_models import HydraulicServo
@@ -143,7 +143,7 @@ def trace_fmi_calls(controller: Path, plant: Path) -> collections.Counter[str]:
     if gdb is None:
         raise RuntimeError("--trace-fmi-calls needs gdb (Debian: apt-get install gdb)")
     script = (
-        "from mtn_fmu.libcosim import cosimulate_libcosim\n"
+        "from mtn_fmu.cosim.libcosim import cosimulate_libcosim\n"
         f"cosimulate_libcosim({str(controller)!r}, {str(plant)!r}, 5e-4, 1e-4)\n"
     )
     command = [gdb, "-batch", "-ex", "set breakpoint pending on", "-ex", "set pagination off"]
@@ -161,7 +161,7 @@ def load_ssp(folder: Path, controller: Path, plant: Path) -> str:
     from libcosimpy._internal import get_last_error_message
     from libcosimpy.CosimExecution import CosimExecution
 
-    from mtn_fmu.ssp import write_ssp
+    from mtn_fmu.cosim.ssp import write_ssp
 
     archive = write_ssp(
         folder / "loop.ssp",

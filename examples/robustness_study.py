@@ -3,7 +3,7 @@
 For every approximator asked for, one controller FMU is built
 (``build_all(dir, ControllerStructure(approximator=a))``) and the Monte Carlo study of
 ``scenarios/sweeps/plant_robustness.toml`` (plant constants within +-20 %, measurement
-noise with a seed per run) is run with it through :func:`mtn_fmu.sweep.run_sweep`; a table
+noise with a seed per run) is run with it through :func:`mtn_fmu.studies.sweep.run_sweep`; a table
 compares the approximators. Every approximator runs in the Python FMU (the native FMU
 implements the MTN only), so that the three differ in nothing else.
 
@@ -23,8 +23,8 @@ import numpy as np
 
 from controller_fmu.build import build_all
 from mtn_fmu.parameters import APPROXIMATORS, ControllerStructure
-from mtn_fmu.scenario import load_scenario
-from mtn_fmu.sweep import SweepResult, run_sweep
+from mtn_fmu.studies.scenario import load_scenario
+from mtn_fmu.studies.sweep import SweepResult, run_sweep
 
 STUDY = Path(__file__).resolve().parents[1] / "scenarios" / "sweeps" / "plant_robustness.toml"
 
@@ -55,7 +55,7 @@ def run(
         Override the number of Monte Carlo runs and the stop time (a quick look; the
         thresholds are then not judged).
     workers, scheduler, progress
-        As :func:`mtn_fmu.sweep.run_sweep`.
+        As :func:`mtn_fmu.studies.sweep.run_sweep`.
     """
     import dataclasses
 

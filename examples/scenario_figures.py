@@ -2,9 +2,9 @@
 thresholds, and their golden bands against round-off and against real changes.
 
 Each shipped scenario is run as ``mtn-fmu regress`` runs it (the Python FMUs it builds,
-:func:`mtn_fmu.scenario.run_scenario`), then again with one thing changed, and each run's
+:func:`mtn_fmu.studies.scenario.run_scenario`), then again with one thing changed, and each run's
 recorded signals are compared with the golden file at its points
-(:func:`mtn_fmu.regress.check_golden`): the largest ``|actual - golden|`` per signal.
+(:func:`mtn_fmu.studies.regress.check_golden`): the largest ``|actual - golden|`` per signal.
 
 * **round-off**: the plant's ``m`` moved by 2^-51 of itself (2 or 3 ulp), which stands for
   another build of the same arithmetic (another BLAS, compiler or CPU); and the native
@@ -28,8 +28,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from mtn_fmu.regress import check_golden
-from mtn_fmu.scenario import (
+from mtn_fmu.studies.regress import check_golden
+from mtn_fmu.studies.scenario import (
     METRICS,
     ControllerBuild,
     FmuBuilder,

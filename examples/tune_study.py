@@ -186,7 +186,7 @@ def run_study(
     ``keys`` of :data:`PLANTS` (every one by default)."""
     from controller_fmu.native.build import LINUX64, build_native_fmus
     from controller_fmu.variables import parameters_from_file_values
-    from mtn_fmu.tune import read_parameters_file
+    from mtn_fmu.parameter_file import read_parameter_file
 
     out = Path(output_dir)
     plants = {k: v for k, v in build_plants(out / "plants").items() if k in keys}
@@ -204,7 +204,7 @@ def run_study(
         result = tune(request, work_dir=out)
         path = write_tuned_parameters(result, out / f"{key}.toml")
         result.plot(out / f"{key}.png")
-        tuned = read_parameters_file(path)
+        tuned = read_parameter_file(path)
         if tuned.structure is None:
             raise ValueError(f"{path}: the tuned file has no [structure] table")
         params = parameters_from_file_values(tuned.values, tuned.structure)
@@ -246,8 +246,8 @@ def run_study(
 
 def margins_quick(row: StudyRow, output_dir: str | Path, workers: int | None = None) -> str:
     """``mtn-fmu margins --parameters FILE --quick`` on a row's plant: the study's headline
-    and the groups' verdicts, one line (:func:`mtn_fmu.margins.tuned_study`)."""
-    from mtn_fmu.margins import plant_constants, run_margins, tuned_study
+    and the groups' verdicts, one line (:func:`mtn_fmu.studies.margins.tuned_study`)."""
+    from mtn_fmu.studies.margins import plant_constants, run_margins, tuned_study
 
     if row.parameters is None or row.controller is None or row.plant is None:
         raise ValueError(f"{row.key}: the row carries no file and FMUs")

@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from mtn_fmu.errors import InputError
+
 __all__ = ["RBFBasis", "bpnn_features", "bpnn_initial_weights"]
 
 
@@ -40,7 +42,7 @@ class RBFBasis:
 
     def __post_init__(self) -> None:
         if not (self.width > 0 and self.span > 0):
-            raise ValueError("RBF width and span must be > 0")
+            raise InputError("RBF width and span must be > 0")
         axis = np.linspace(-self.span, self.span, self.centres) if self.centres > 1 else [0.0]
         grid = tuple(tuple(float(c) for c in p) for p in itertools.product(axis, repeat=self.n))
         object.__setattr__(self, "grid", grid)

@@ -24,6 +24,8 @@ from math import comb
 import numpy as np
 from numpy.typing import NDArray
 
+from mtn_fmu.errors import InputError
+
 __all__ = ["MTNBasis", "exponent_table", "term_count"]
 
 
@@ -35,9 +37,9 @@ def term_count(n: int, t: int) -> int:
 
 def _check_order_degree(n: int, t: int) -> None:
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
-        raise ValueError(f"order n must be an integer >= 1, got {n!r}")
+        raise InputError(f"order n must be an integer >= 1, got {n!r}")
     if not isinstance(t, (int, np.integer)) or isinstance(t, bool) or t < 0:
-        raise ValueError(f"degree t must be an integer >= 0, got {t!r}")
+        raise InputError(f"degree t must be an integer >= 0, got {t!r}")
 
 
 def exponent_table(n: int, t: int) -> NDArray[np.int64]:
@@ -86,9 +88,9 @@ class MTNBasis:
         exps = exponent_table(self.n, self.t)
         scale = (1.0,) * self.n if self.scale is None else tuple(float(s) for s in self.scale)
         if len(scale) != self.n:
-            raise ValueError(f"scale must have n = {self.n} entries, got {len(scale)}")
+            raise InputError(f"scale must have n = {self.n} entries, got {len(scale)}")
         if not all(np.isfinite(s) and s > 0 for s in scale):
-            raise ValueError(f"scale entries must be finite and > 0, got {scale}")
+            raise InputError(f"scale entries must be finite and > 0, got {scale}")
         object.__setattr__(self, "scale", scale)
         object.__setattr__(self, "exponents", exps)
         object.__setattr__(self, "_inv_scale", tuple(1.0 / s for s in scale))
@@ -134,7 +136,7 @@ class MTNBasis:
         """
         zs = np.asarray(z, dtype=float) * np.asarray(self._inv_scale)
         if zs.shape[-1] != self.n:
-            raise ValueError(f"z must have n = {self.n} columns, got shape {zs.shape}")
+            raise InputError(f"z must have n = {self.n} columns, got shape {zs.shape}")
         eta = np.empty((*zs.shape[:-1], self.size))
         eta[..., 0] = 1.0
         for k, (parent, var) in enumerate(self._recursion, start=1):

@@ -70,7 +70,7 @@ from mtn_fmu.differentiator import (
     linear_observer_step,
     taylor_coefficients,
 )
-from mtn_fmu.errors import ControllerDivergedError, NonFiniteInputError
+from mtn_fmu.errors import ControllerDivergedError, InputError, NonFiniteInputError
 from mtn_fmu.parameters import ControllerStructure, MTNParameters, hurwitz_from_pole
 from mtn_fmu.shaping import STATE_SIZE as SHAPE_STATE
 from mtn_fmu.shaping import TrajectoryShaper, lead_coefficients
@@ -172,7 +172,7 @@ class ControllerState:
         """Inverse of :meth:`to_bytes`; raises ``ValueError`` on malformed data."""
         m = len(cls.MAGIC)
         if len(data) < m + cls.HEADER or data[:m] != cls.MAGIC:
-            raise ValueError("not a serialised MTN controller state")
+            raise InputError("not a serialised MTN controller state")
         n, t, centres, hidden = data[m : m + 4]
         approximator = data[m + 4 : m + 12].rstrip(b"\x00").decode(errors="replace")
         structure = ControllerStructure(
@@ -180,16 +180,16 @@ class ControllerState:
         )
         body = data[m + cls.HEADER :]
         if len(body) % 8:
-            raise ValueError(f"serialised state body of {len(body)} bytes is not float64 data")
+            raise InputError(f"serialised state body of {len(body)} bytes is not float64 data")
         vector = np.frombuffer(body, dtype="<f8").astype(float)
         # the head every layout starts with: a whole sample counter, then two 0/1 flags
         if len(vector) < len(StateLayout.HEAD):
-            raise ValueError(f"serialised state of {len(vector)} values has no head")
+            raise InputError(f"serialised state of {len(vector)} values has no head")
         k, initialised, saturated = vector[:3]
         if not (math.isfinite(k) and k >= 0 and k == math.floor(k)) or not (
             initialised in (0.0, 1.0) and saturated in (0.0, 1.0)
         ):
-            raise ValueError("serialised state with a corrupt sample counter or flags")
+            raise InputError("serialised state with a corrupt sample counter or flags")
         return cls(structure, vector)
 
 
@@ -359,7 +359,7 @@ class MTNController:
             if path == "reference.order":  # None means n + 1
                 new, now = new or n + 1, now or n + 1
             if new != now:
-                raise ValueError(f"{path} cannot change while running: reset the controller")
+                raise InputError(f"{path} cannot change while running: reset the controller")
         old = self.params
         self.params = params
         try:
@@ -397,10 +397,10 @@ class MTNController:
     def set_state(self, state: ControllerState) -> None:
         """Restore a state from :meth:`get_state` (or :meth:`ControllerState.from_bytes`)."""
         if state.structure != self.structure:
-            raise ValueError(f"state is for {state.structure}, this controller is {self.structure}")
+            raise InputError(f"state is for {state.structure}, this controller is {self.structure}")
         vec = np.asarray(state.vector, dtype=float)
         if vec.shape != self._state.shape:
-            raise ValueError(f"state vector has shape {vec.shape}, expected {self._state.shape}")
+            raise InputError(f"state vector has shape {vec.shape}, expected {self._state.shape}")
         self._state[:] = vec
         self._failed = False
         self._out = self._out._replace(w_norm=math.sqrt(float(self._w.dot(self._w))))
@@ -458,7 +458,7 @@ class MTNController:
         n = self.structure.n
         if self._external_ref:
             if y_ref_derivatives is None or len(y_ref_derivatives) != n:
-                raise ValueError(f"reference.mode 'external' needs {n} derivatives of y_ref")
+                raise InputError(f"reference.mode 'external' needs {n} derivatives of y_ref")
             ders = [float(v) for v in y_ref_derivatives]
             if not all(math.isfinite(v) for v in ders):
                 raise NonFiniteInputError(f"non-finite y_ref derivatives: {ders!r}")
@@ -561,7 +561,7 @@ class MTNController:
         """
         y, u = self._checked_inputs(y, u)
         if self._observe_error:
-            raise ValueError(
+            raise InputError(
                 "identify() runs open loop without a reference: build the controller with "
                 "differentiator.input = 'output'"
             )

@@ -68,6 +68,8 @@ import math
 from collections.abc import Sequence
 from operator import mul
 
+from mtn_fmu.errors import InputError
+
 __all__ = [
     "LEVANT_LAMBDAS",
     "differentiator_step",
@@ -87,9 +89,9 @@ def levant_gains(n: int, lipschitz: float) -> tuple[float, ...]:
     ``K_i = lambda_{n+1-i} L^{1/(n+2-i)}``; orders ``n <= 5`` are covered by Levant's table.
     """
     if n < 1 or n >= len(LEVANT_LAMBDAS):
-        raise ValueError(f"Levant gains are tabulated for 1 <= n <= {len(LEVANT_LAMBDAS) - 1}")
+        raise InputError(f"Levant gains are tabulated for 1 <= n <= {len(LEVANT_LAMBDAS) - 1}")
     if not (math.isfinite(lipschitz) and lipschitz > 0):
-        raise ValueError(f"differentiator bound L must be finite and > 0, got {lipschitz!r}")
+        raise InputError(f"differentiator bound L must be finite and > 0, got {lipschitz!r}")
     return tuple(
         LEVANT_LAMBDAS[n + 1 - i] * lipschitz ** (1.0 / (n + 2 - i)) for i in range(1, n + 2)
     )
@@ -197,11 +199,11 @@ def linear_observer(
     numbers with the same operations.
     """
     if n < 1 or n >= len(LEVANT_LAMBDAS):
-        raise ValueError(
+        raise InputError(
             f"the linear observer is implemented for 1 <= n <= {len(LEVANT_LAMBDAS) - 1}"
         )
     if not (math.isfinite(bandwidth) and bandwidth > 0 and math.isfinite(h) and h > 0):
-        raise ValueError(f"bandwidth and h must be finite and > 0, got {bandwidth!r}, {h!r}")
+        raise InputError(f"bandwidth and h must be finite and > 0, got {bandwidth!r}, {h!r}")
     m = n + 1
     z0 = math.exp(-bandwidth * h)
     c = [math.comb(m, k) * (-z0) ** (m - k) for k in range(m + 1)]

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from mtn_fmu.errors import InputError
+
 __all__ = ["TrackingMetrics", "mae", "mape", "rmse", "tracking_metrics"]
 
 
@@ -26,9 +28,9 @@ def _pair(y: ArrayLike, r: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     ya = np.asarray(y, dtype=float).ravel()
     ra = np.asarray(r, dtype=float).ravel()
     if ya.shape != ra.shape or ya.size == 0:
-        raise ValueError(f"y and r must be non-empty and of one length, got {ya.size}, {ra.size}")
+        raise InputError(f"y and r must be non-empty and of one length, got {ya.size}, {ra.size}")
     if not (np.all(np.isfinite(ya)) and np.all(np.isfinite(ra))):
-        raise ValueError("y and r must be finite")
+        raise InputError("y and r must be finite")
     return ya, ra
 
 
@@ -51,7 +53,7 @@ def mape(y: ArrayLike, r: ArrayLike) -> float:
     """
     ya, ra = _pair(y, r)
     if np.any(ra == 0):
-        raise ValueError("MAPE is undefined where the reference is zero")
+        raise InputError("MAPE is undefined where the reference is zero")
     return float(100.0 * np.mean(np.abs((ya - ra) / ra)))
 
 

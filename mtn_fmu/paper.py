@@ -17,6 +17,7 @@ import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
+from mtn_fmu.errors import InputError
 from mtn_fmu.metrics import TrackingMetrics
 from mtn_fmu.parameters import (
     HYDRAULIC_INV_B,
@@ -157,7 +158,7 @@ class TuningGrid:
     def __post_init__(self) -> None:
         sizes = {len(points) for points in self.own.values()}
         if len(sizes) > 1:
-            raise ValueError(f"every method needs as many own points, got {sizes}")
+            raise InputError(f"every method needs as many own points, got {sizes}")
 
     def own_axes(self, approximator: str) -> tuple[str, ...]:
         """The names that the own points of ``approximator`` change, in order of appearance."""

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from mtn_fmu.errors import InputError
 from mtn_fmu.validation import require, require_choice, require_number
 
 __all__ = [
@@ -397,7 +398,7 @@ class EstimatorParameters:
         if self.a_over_b_init is None:
             return HYDRAULIC_A_OVER_B if n == len(HYDRAULIC_A_OVER_B) else (0.0,) * n
         if len(self.a_over_b_init) != n:
-            raise ValueError(
+            raise InputError(
                 f"estimator.a_over_b_init must have n = {n} entries, got {len(self.a_over_b_init)}"
             )
         return self.a_over_b_init
@@ -436,7 +437,7 @@ class ControlParameters:
         if self.Lambda is None:
             return hurwitz_from_pole(n, self.error_pole)
         if len(self.Lambda) != n - 1:
-            raise ValueError(
+            raise InputError(
                 f"control.Lambda must have n-1 = {n - 1} entries, got {len(self.Lambda)}"
             )
         return self.Lambda
@@ -478,7 +479,7 @@ class ScalingParameters:
         if self.z_scale is None:
             return tuple(self.y_scale * self.rate**i for i in range(n + 1))
         if len(self.z_scale) != n + 1:
-            raise ValueError(
+            raise InputError(
                 f"scaling.z_scale must have n+1 = {n + 1} entries, got {len(self.z_scale)}"
             )
         return self.z_scale
@@ -535,7 +536,7 @@ class MTNParameters:
         groups: dict[str, dict[str, Any]] = {}
         for name, value in changes.items():
             if name not in known:
-                raise ValueError(f"unknown parameter {name!r}")
+                raise InputError(f"unknown parameter {name!r}")
             group, _, leaf = name.rpartition(".")
             if group:
                 groups.setdefault(group, {})[leaf] = value
@@ -549,13 +550,13 @@ class MTNParameters:
         """Raise ``ValueError`` if vector parameters do not fit the order ``n``."""
         n = structure.n
         if self.reference.order is not None and self.reference.order < n:
-            raise ValueError(f"reference.order must be >= n = {n}, got {self.reference.order}")
+            raise InputError(f"reference.order must be >= n = {n}, got {self.reference.order}")
         self.control.coefficients(n)
         self.scaling.sigmas(n)
         self.estimator.a_over_b(n)
         gains = self.differentiator.gains
         if gains is not None and len(gains) != n + 1:
-            raise ValueError(
+            raise InputError(
                 f"differentiator.gains must have n+1 = {n + 1} entries, got {len(gains)}"
             )
 

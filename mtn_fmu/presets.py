@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import ControllerStructure, FieldValue, MTNParameters
 
 __all__ = ["PRESETS", "Preset", "preset"]
@@ -65,4 +66,4 @@ def preset(name: str) -> Preset:
     try:
         return PRESETS[name]
     except KeyError:
-        raise ValueError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}") from None
+        raise InputError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}") from None

@@ -10,6 +10,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from mtn_fmu.errors import InputError
+
 __all__ = ["Reference", "SineReference", "StepReference", "TableReference"]
 
 
@@ -63,11 +65,11 @@ class TableReference:
         t = np.asarray(self.times, dtype=float)
         v = np.asarray(self.values, dtype=float)
         if t.ndim != 1 or t.shape != v.shape or t.size == 0:
-            raise ValueError("reference table needs equal-length, non-empty time and value columns")
+            raise InputError("reference table needs equal-length, non-empty time and value columns")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
-            raise ValueError("reference table must be finite")
+            raise InputError("reference table must be finite")
         if np.any(np.diff(t) < 0):
-            raise ValueError("reference table times must be non-decreasing")
+            raise InputError("reference table times must be non-decreasing")
 
     @classmethod
     def from_csv(cls, path: str | Path, column: str | None = None) -> TableReference:
@@ -78,10 +80,10 @@ class TableReference:
         data = np.genfromtxt(path, delimiter=",", names=True, dtype=float, encoding="utf-8")
         names = data.dtype.names or ()
         if "time" not in names or len(names) < 2:
-            raise ValueError(f"{path}: needs a 'time' column and a value column, has {names}")
+            raise InputError(f"{path}: needs a 'time' column and a value column, has {names}")
         col = column or next(n for n in names if n != "time")
         if col not in names:
-            raise ValueError(f"{path}: no column {col!r}; columns are {names}")
+            raise InputError(f"{path}: no column {col!r}; columns are {names}")
         return cls(tuple(np.atleast_1d(data["time"])), tuple(np.atleast_1d(data[col])))
 
     def value(self, t: float) -> float:

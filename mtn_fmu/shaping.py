@@ -59,6 +59,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mtn_fmu.errors import InputError
+
 __all__ = [
     "TrajectoryShaper",
     "derivative_bounds",
@@ -80,7 +82,7 @@ def _check_limit(name: str, value: float) -> None:
         and math.isfinite(value)
         and value >= 0
     ):
-        raise ValueError(f"{name} must be a finite number >= 0 (0: no limit), got {value!r}")
+        raise InputError(f"{name} must be a finite number >= 0 (0: no limit), got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -114,7 +116,7 @@ class TrajectoryShaper:
         _check_limit("reference.max_accel", self.max_accel)
         h = self.sample_time
         if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
-            raise ValueError(f"sample_time must be a finite number > 0, got {h!r}")
+            raise InputError(f"sample_time must be a finite number > 0, got {h!r}")
 
     @property
     def active(self) -> bool:
@@ -205,7 +207,7 @@ def minimum_time(distance: float, max_rate: float, max_accel: float) -> float:
     d = abs(distance)
     if max_accel <= 0:
         if max_rate <= 0:
-            raise ValueError("minimum_time needs max_rate or max_accel > 0")
+            raise InputError("minimum_time needs max_rate or max_accel > 0")
         return d / max_rate
     if max_rate <= 0 or d <= max_rate**2 / max_accel:
         return 2.0 * math.sqrt(d / max_accel)  # triangular velocity
@@ -220,7 +222,7 @@ def impulse_response_norms(order: int, samples: int = 200_001) -> tuple[float, .
     ``e^(-w t)``, integrated here on a fine grid of ``w t`` in ``[0, 40 + 4 m]``.
     """
     if not (isinstance(order, int) and order >= 1):
-        raise ValueError(f"order must be an integer >= 1, got {order!r}")
+        raise InputError(f"order must be an integer >= 1, got {order!r}")
     tau = np.linspace(0.0, 40.0 + 4.0 * order, samples)
     # g_1(tau) = tau^(m-1) e^-tau / (m-1)! as the polynomial p times e^-tau; d/dtau of
     # p e^-tau is (p' - p) e^-tau
@@ -258,9 +260,9 @@ def derivative_bounds(
     _check_limit("reference.max_rate", max_rate)
     _check_limit("reference.max_accel", max_accel)
     if not (isinstance(n, int) and 1 <= n <= order):
-        raise ValueError(f"n must be an integer in 1..order, got {n!r}")
+        raise InputError(f"n must be an integer in 1..order, got {n!r}")
     if lead not in (0, 1, 2) or (lead and max_accel <= 0):
-        raise ValueError(f"lead must be 0, 1 or 2 (1 and 2 with max_accel > 0), got {lead!r}")
+        raise InputError(f"lead must be 0, 1 or 2 (1 and 2 with max_accel > 0), got {lead!r}")
     norms = impulse_response_norms(order)
     c1, c2 = lead_coefficients(lead, order, bandwidth) or (0.0, 0.0)
     bounds = []
@@ -294,6 +296,6 @@ def input_bound(
     and ``b_1 .. b_n`` from :func:`derivative_bounds`."""
     n = len(a_over_b)
     if len(bounds) != n:
-        raise ValueError(f"bounds must have n = {n} entries, got {len(bounds)}")
+        raise InputError(f"bounds must have n = {n} entries, got {len(bounds)}")
     levels = (abs(output_bound), *bounds)
     return sum(abs(a) * b for a, b in zip(a_over_b, levels, strict=False)) + abs(inv_b) * levels[n]

@@ -11,19 +11,42 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mtn_fmu.controller import MTNController
+from mtn_fmu.errors import InputError
 from mtn_fmu.metrics import TrackingMetrics, tracking_metrics
 from mtn_fmu.reference import Reference
-from plant_models.base import Plant
 
-__all__ = ["ClosedLoopResult", "SignalResult", "simulate_closed_loop"]
+__all__ = ["ClosedLoopResult", "Plant", "SignalResult", "simulate_closed_loop"]
 
 #: The recorded signals, in the order of the result's columns.
 SIGNALS = ("time", "y_ref", "y", "u", "y_d", "nu", "inv_b_hat", "a_over_b_hat", "w_norm")
+
+
+class Plant(Protocol):
+    """A sampled plant: ``u`` is held constant over each step (zero-order hold)."""
+
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """The state ``x`` at the current time (a copy)."""
+        ...
+
+    @property
+    def output(self) -> float:
+        """The measured output ``y = x_1``."""
+        ...
+
+    def reset(self, x0: NDArray[np.float64] | None = None) -> None:
+        """Back to the initial state (or to ``x0``)."""
+        ...
+
+    def step(self, u: float, h: float) -> float:
+        """Advance by ``h`` with ``u`` held; return the new output."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -85,14 +108,14 @@ def simulate_closed_loop(
     if isinstance(measurement_delay, bool) or not (
         isinstance(measurement_delay, int) and measurement_delay >= 0
     ):
-        raise ValueError(f"measurement_delay must be an integer >= 0, got {measurement_delay!r}")
+        raise InputError(f"measurement_delay must be an integer >= 0, got {measurement_delay!r}")
     h = controller.h
     span = stop_time - start_time
     if not (math.isfinite(span) and span > 0):
-        raise ValueError(f"stop_time must be after start_time, got [{start_time}, {stop_time}]")
+        raise InputError(f"stop_time must be after start_time, got [{start_time}, {stop_time}]")
     steps = round(span / h)
     if abs(steps * h - span) > 1e-9 * max(1.0, span):
-        raise ValueError(f"(stop_time - start_time) = {span} is not a multiple of h = {h}")
+        raise InputError(f"(stop_time - start_time) = {span} is not a multiple of h = {h}")
     n = controller.structure.n
     t = start_time + h * np.arange(steps + 1)
     r = reference.sample(t)

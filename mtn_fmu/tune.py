@@ -34,7 +34,7 @@ limits (:class:`TuneRequest`). It
 :func:`write_tuned_parameters` writes the result as a TOML file of FMU parameter values by
 name (with the findings and the check's figures in a ``[tune]`` table), which ``mtn-fmu
 cosim --parameters``, scenario files, ``mtn-fmu sweep`` and ``mtn-fmu build --parameters``
-read with :func:`read_parameters_file`.
+read with :func:`mtn_fmu.parameter_file.read_parameter_file`.
 
 References
 ----------
@@ -44,7 +44,6 @@ P. C. Young, "Parameter estimation for continuous-time models - a survey", Autom
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import shutil
 import tempfile
@@ -58,6 +57,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mtn_fmu.parameter_file import toml_value
 from mtn_fmu.parameters import ControllerStructure, MTNParameters, hurwitz_from_pole
 
 __all__ = [
@@ -69,11 +69,9 @@ __all__ = [
     "TuneInputError",
     "TuneRequest",
     "TuneResult",
-    "TunedParameters",
     "check",
     "design",
     "identify",
-    "read_parameters_file",
     "tune",
     "write_tuned_parameters",
 ]
@@ -1704,35 +1702,8 @@ def tune(
 # the tuned-parameters file
 
 
-@dataclass(frozen=True)
-class TunedParameters:
-    """A parameters file: the controller structure it was made for (``None``: any) and the
-    FMU parameter values by name."""
-
-    structure: ControllerStructure | None
-    values: dict[str, ParameterValue]
-    path: Path | None = None
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        if math.isnan(value):
-            return "nan"
-        return repr(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    text = str(value).replace("\\", "\\\\").replace('"', '\\"')
-    return f'"{text}"'
-
-
 def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
-    """Write the design as a parameters file (see :func:`read_parameters_file`): a
+    """Write the design as a parameters file (:mod:`mtn_fmu.parameter_file`): a
     ``[structure]`` table, ``[parameters]`` (every controller parameter by FMU variable
     name) and ``[tune]`` with the findings, the design's bandwidth and the check."""
     f, d, req = result.findings, result.design, result.request
@@ -1749,44 +1720,44 @@ def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
         "",
         "[parameters]",
     ]
-    lines += [f'"{name}" = {_toml_value(value)}' for name, value in d.values().items()]
+    lines += [f'"{name}" = {toml_value(value)}' for name, value in d.values().items()]
     lines += [
         "",
         "[tune]",
         f'plant = "{req.plant_fmu.name}"',
         f'connections = ["{req.output} -> y", "u -> {req.input}"]',
-        f"u_limits = {_toml_value([req.u_min, req.u_max])}",
-        f"passed = {_toml_value(result.passed)}",
+        f"u_limits = {toml_value([req.u_min, req.u_max])}",
+        f"passed = {toml_value(result.passed)}",
         f"relative_degree = {f.order}",
-        f"input_gain = {_toml_value(f.input_gain)}",
-        f"chain = {_toml_value(list(f.chain))}",
-        f"poles_real = {_toml_value([p.real for p in f.poles])}",
-        f"poles_imag = {_toml_value([p.imag for p in f.poles])}",
-        f"noise_std = {_toml_value(f.noise_std)}",
-        f"output_at_rest = {_toml_value(f.y0)}",
-        f"input_at_rest = {_toml_value(f.u_rest)}",
-        f"sample_time = {_toml_value(f.sample_time)}",
-        f"bandwidth = {_toml_value(d.bandwidth)}",
-        f"reference_bandwidth = {_toml_value(d.reference_bandwidth)}",
-        f"y_step = {_toml_value(d.y_step)}",
-        f"y_step_derived = {_toml_value(f.move_derived)}",
+        f"input_gain = {toml_value(f.input_gain)}",
+        f"chain = {toml_value(list(f.chain))}",
+        f"poles_real = {toml_value([p.real for p in f.poles])}",
+        f"poles_imag = {toml_value([p.imag for p in f.poles])}",
+        f"noise_std = {toml_value(f.noise_std)}",
+        f"output_at_rest = {toml_value(f.y0)}",
+        f"input_at_rest = {toml_value(f.u_rest)}",
+        f"sample_time = {toml_value(f.sample_time)}",
+        f"bandwidth = {toml_value(d.bandwidth)}",
+        f"reference_bandwidth = {toml_value(d.reference_bandwidth)}",
+        f"y_step = {toml_value(d.y_step)}",
+        f"y_step_derived = {toml_value(f.move_derived)}",
         *_check_lengths(result),
-        f"max_rate = {_toml_value(d.max_rate)}",
-        f"max_accel = {_toml_value(d.max_accel)}",
-        f"time_scale = {_toml_value(f.time_scale)}",
-        f"experiment_time = {_toml_value(f.experiment_time)}",
-        f"input_applied = {_toml_value(list(f.input_span))}",
-        f"points_output = {_toml_value([p.output for p in f.points])}",
-        f"points_input = {_toml_value([p.input for p in f.points])}",
-        f"points_input_gain = {_toml_value([p.input_gain for p in f.points])}",
+        f"max_rate = {toml_value(d.max_rate)}",
+        f"max_accel = {toml_value(d.max_accel)}",
+        f"time_scale = {toml_value(f.time_scale)}",
+        f"experiment_time = {toml_value(f.experiment_time)}",
+        f"input_applied = {toml_value(list(f.input_span))}",
+        f"points_output = {toml_value([p.output for p in f.points])}",
+        f"points_input = {toml_value([p.input for p in f.points])}",
+        f"points_input_gain = {toml_value([p.input_gain for p in f.points])}",
         f'state_restore = "{f.restore}"',
-        f"wall_time = {_toml_value(round(result.wall_time, 2))}",
+        f"wall_time = {toml_value(round(result.wall_time, 2))}",
     ]
     for c in result.checks:
-        lines += ["", "[[tune.check]]", f'name = "{c.name}"', f"passed = {_toml_value(c.passed)}"]
-        lines += [f"{k} = {_toml_value(v)}" for k, v in c.metrics.items()]
+        lines += ["", "[[tune.check]]", f'name = "{c.name}"', f"passed = {toml_value(c.passed)}"]
+        lines += [f"{k} = {toml_value(v)}" for k, v in c.metrics.items()]
         if c.failures:
-            lines.append(f"failures = {_toml_value(list(c.failures))}")
+            lines.append(f"failures = {toml_value(list(c.failures))}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n", "utf-8")
@@ -1801,52 +1772,8 @@ def _check_lengths(result: TuneResult) -> list[str]:
         if c.trace is None or not len(c.trace):
             continue
         if c.name == "step":
-            lines.append(f"step_time = {_toml_value(float(c.trace['time'][-1]))}")
+            lines.append(f"step_time = {toml_value(float(c.trace['time'][-1]))}")
         elif c.name == "sine" and c.metrics:
-            lines.append(f"sine_time = {_toml_value(float(c.trace['time'][-1]))}")
-            lines.append(f"sine_omega = {_toml_value(float(c.metrics['omega']))}")
+            lines.append(f"sine_time = {toml_value(float(c.trace['time'][-1]))}")
+            lines.append(f"sine_omega = {toml_value(float(c.metrics['omega']))}")
     return lines
-
-
-def read_parameters_file(path: str | Path) -> TunedParameters:
-    """Read a parameters file: ``[parameters]`` (FMU variable name -> value) and, if present,
-    ``[structure]`` (``n``, ``t``, ``approximator``, ``centres``, ``hidden``). Other tables
-    (``[tune]``) are the record of how it was made.
-
-    Raises
-    ------
-    ValueError
-        The file is missing, not TOML, or its tables are not of that form.
-    """
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text("utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read the parameters file {path}: {exc}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path} is not a TOML file: {exc}") from exc
-    unknown = set(data) - {"parameters", "structure", "tune"}
-    if unknown:
-        raise ValueError(f"{path}: unknown tables {sorted(unknown)} (parameters, structure, tune)")
-    values = data.get("parameters")
-    if not isinstance(values, dict) or not values:
-        raise ValueError(f"{path} has no [parameters] table of FMU parameter values")
-    for name, value in values.items():
-        if not isinstance(value, (bool, int, float, str)):
-            raise ValueError(f"{path}: parameter {name!r} must be a number, bool or string")
-    structure = None
-    if "structure" in data:
-        s = data["structure"]
-        known = {f.name for f in dataclasses.fields(ControllerStructure)}
-        if not isinstance(s, dict) or set(s) - known:
-            raise ValueError(f"{path}: [structure] takes {sorted(known)}")
-        try:
-            structure = ControllerStructure(**s)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{path}: [structure]: {exc}") from exc
-    return TunedParameters(structure, dict(values), path)

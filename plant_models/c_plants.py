@@ -30,6 +30,7 @@ from pathlib import Path
 from types import MappingProxyType
 from xml.etree import ElementTree
 
+from mtn_fmu.errors import InputError, RunError
 from plant_models.manipulator import ManipulatorParameters
 
 __all__ = [
@@ -57,7 +58,7 @@ def model_identifier(source_dir: str | Path) -> str:
     """The Co-Simulation model identifier declared in ``source_dir/modelDescription.xml``."""
     cs = _description(Path(source_dir)).find("CoSimulation")
     if cs is None or not cs.get("modelIdentifier"):
-        raise ValueError(f"{source_dir}/modelDescription.xml declares no CoSimulation interface")
+        raise InputError(f"{source_dir}/modelDescription.xml declares no CoSimulation interface")
     return cs.get("modelIdentifier", "")
 
 
@@ -257,7 +258,7 @@ def linearisation(
 
     plant = EXAMPLE_PLANTS[name]
     if plant.rhs is None or plant.rest is None:
-        raise ValueError(f"the example plant {name!r} carries no transcription of its model")
+        raise InputError(f"the example plant {name!r} carries no transcription of its model")
     p = dict(plant.parameters if parameters is None else parameters)
     x0, u0 = plant.rest(p, output)
     n = len(x0)
@@ -409,7 +410,7 @@ def build_c_fmu(source_dir: str | Path, dest_dir: str | Path, compiler: str | No
     from controller_fmu.native.build import compile_library, fmi_headers
 
     if sys.platform != "linux":
-        raise RuntimeError("the example plant FMUs are built for linux64 only")
+        raise RunError("the example plant FMUs are built for linux64 only")
     source_dir, dest_dir = Path(source_dir), Path(dest_dir)
     identifier = model_identifier(source_dir)
     dest_dir.mkdir(parents=True, exist_ok=True)

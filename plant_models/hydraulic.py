@@ -36,6 +36,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import cont2discrete
 
+from mtn_fmu.errors import InputError
+
 __all__ = ["HydraulicParameters", "HydraulicServo"]
 
 
@@ -43,7 +45,7 @@ def _positive(record: object) -> None:
     for f in fields(record):  # type: ignore[arg-type]
         value = getattr(record, f.name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{f.name} must be finite and > 0, got {value!r}")
+            raise InputError(f"{f.name} must be finite and > 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -132,7 +134,7 @@ class HydraulicServo:
     def discretisation(self, h: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(Ad, Bd)`` with ``x(t + h) = Ad x(t) + Bd u`` for ``u`` held over ``h``."""
         if not (math.isfinite(h) and h > 0):
-            raise ValueError(f"step size h must be finite and > 0, got {h!r}")
+            raise InputError(f"step size h must be finite and > 0, got {h!r}")
         cached = self._discretisations.get(h)
         if cached is None:
             b = self._b.reshape(3, 1)
@@ -158,7 +160,7 @@ class HydraulicServo:
 
     def step(self, u: float, h: float) -> float:
         if not math.isfinite(u):
-            raise ValueError(f"plant input u must be finite, got {u!r}")
+            raise InputError(f"plant input u must be finite, got {u!r}")
         ad, bd = self.discretisation(h)
         self._x = ad @ self._x + bd * u
         return float(self._x[0])
@@ -167,5 +169,5 @@ class HydraulicServo:
 def _checked_state(x: NDArray[np.float64]) -> NDArray[np.float64]:
     arr = np.array(x, dtype=float).reshape(-1)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"hydraulic state must be 3 finite numbers, got {x!r}")
+        raise InputError(f"hydraulic state must be 3 finite numbers, got {x!r}")
     return arr

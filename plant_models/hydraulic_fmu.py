@@ -19,6 +19,7 @@ from controller_fmu.export import DefaultExperimentSpec, FmuSpec, FmuVariable
 
 # PythonFMU finds the slave class by the text "class <Name>(Fmi2Slave):" in this file.
 from controller_fmu.slave_base import TableSlave as Fmi2Slave
+from mtn_fmu.errors import InputError
 from plant_models.hydraulic import HydraulicParameters, HydraulicServo
 
 MODEL_IDENTIFIER = "HydraulicServo"
@@ -140,12 +141,12 @@ class HydraulicServoSlave(Fmi2Slave):
     def advance(self, current_time: float, step_size: float) -> None:
         u = self.values[self._u]
         if not math.isfinite(u):
-            raise ValueError(f"non-finite input u = {u!r}")
+            raise InputError(f"non-finite input u = {u!r}")
         before = self.plant.state.copy()
         self.plant.step(u, step_size)
         if not np.all(np.isfinite(self.plant.state)):  # e.g. a step of 1e300 s: refused
             self.plant.state = before
-            raise ValueError(
+            raise InputError(
                 f"the plant state would not be finite after a step of {step_size!r} s (u = {u!r})"
             )
         self._write_outputs()
@@ -163,6 +164,6 @@ class HydraulicServoSlave(Fmi2Slave):
     def restore_model_state(self, data: bytes) -> None:
         state = np.frombuffer(data, dtype="<f8") if len(data) == 24 else np.empty(0)
         if state.shape != (3,) or not np.all(np.isfinite(state)):
-            raise ValueError("the plant state must be 3 finite float64 values")
+            raise InputError("the plant state must be 3 finite float64 values")
         self.plant.state = state.copy()
         self._write_outputs()

@@ -30,6 +30,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
+from mtn_fmu.errors import InputError
 from plant_models.strict_feedback import IntegratorSettings, StrictFeedbackPlant
 
 __all__ = ["ManipulatorParameters", "motor_driven_link"]
@@ -55,7 +56,7 @@ class ManipulatorParameters:
         for f in fields(self):
             v = getattr(self, f.name)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{f.name} must be finite and > 0, got {v!r}")
+                raise InputError(f"{f.name} must be finite and > 0, got {v!r}")
 
     @property
     def inertia(self) -> float:

@@ -20,6 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from mtn_fmu.errors import InputError, RunError
+
 __all__ = ["IntegratorSettings", "StrictFeedbackPlant"]
 
 #: ``f_i(xbar_i) -> float`` or ``h_i(xbar_i) -> float``, called with ``x[:i]``.
@@ -36,7 +38,7 @@ class IntegratorSettings:
 
     def __post_init__(self) -> None:
         if not (self.rtol > 0 and self.atol > 0):
-            raise ValueError("rtol and atol must be > 0")
+            raise InputError("rtol and atol must be > 0")
 
 
 class StrictFeedbackPlant:
@@ -59,7 +61,7 @@ class StrictFeedbackPlant:
         integrator: IntegratorSettings | None = None,
     ) -> None:
         if len(f) != len(h) or not f:
-            raise ValueError(f"f and h must have the same length n >= 1, got {len(f)}, {len(h)}")
+            raise InputError(f"f and h must have the same length n >= 1, got {len(f)}, {len(h)}")
         self.f = tuple(f)
         self.h = tuple(h)
         self.n = len(f)
@@ -78,7 +80,7 @@ class StrictFeedbackPlant:
     def _checked(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         arr = np.array(x, dtype=float).reshape(-1)
         if arr.shape != (self.n,) or not np.all(np.isfinite(arr)):
-            raise ValueError(f"state must be {self.n} finite numbers, got {x!r}")
+            raise InputError(f"state must be {self.n} finite numbers, got {x!r}")
         return arr
 
     @property
@@ -98,14 +100,14 @@ class StrictFeedbackPlant:
 
     def step(self, u: float, h: float) -> float:
         if not math.isfinite(u):
-            raise ValueError(f"plant input u must be finite, got {u!r}")
+            raise InputError(f"plant input u must be finite, got {u!r}")
         if not (math.isfinite(h) and h > 0):
-            raise ValueError(f"step size h must be finite and > 0, got {h!r}")
+            raise InputError(f"step size h must be finite and > 0, got {h!r}")
         s = self.integrator
         sol = solve_ivp(
             self.rhs, (0.0, h), self._x, method=s.method, rtol=s.rtol, atol=s.atol, args=(u,)
         )
         if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
-            raise RuntimeError(f"plant integration failed: {sol.message}")
+            raise RunError(f"plant integration failed: {sol.message}")
         self._x = sol.y[:, -1].copy()
         return float(self._x[0])

@@ -1,5 +1,7 @@
 """Shared fixtures: the scenarios of the paper at the default tuning, run once per session;
-the FMUs, built once per session."""
+the FMUs, built once per session. And the layer markers: every test carries one of
+``core``, ``fmu``, ``cosim``, ``studies`` (:data:`LAYER_OF_MODULE`, or its own marker), so
+that ``python -m pytest -m core`` runs the pure-Python layer alone."""
 
 from __future__ import annotations
 
@@ -12,6 +14,55 @@ import pytest
 
 from mtn_fmu import MTNController, SineReference, StepReference, simulate_closed_loop
 from plant_models import HydraulicServo
+
+#: The layer each test module exercises (what it needs to run: NumPy only, built FMUs
+#: in-process or through FMPy, a co-simulation master, a whole study). A test that
+#: exercises another layer than its module's carries that layer's marker itself.
+LAYER_OF_MODULE = {
+    "test_agreement": "core",
+    "test_approximators": "core",
+    "test_basis": "core",
+    "test_closed_loop": "core",
+    "test_controller": "core",
+    "test_differentiator": "core",
+    "test_estimator": "core",
+    "test_layers": "core",
+    "test_metrics": "core",
+    "test_paper_tuning": "core",
+    "test_plants": "core",
+    "test_shaping": "core",
+    "test_c_plant_fmu": "fmu",
+    "test_example_plants": "fmu",
+    "test_fmu": "fmu",
+    "test_fmu_errors": "fmu",
+    "test_native_fmu": "fmu",
+    "test_native_robustness": "fmu",
+    "test_shaping_native": "fmu",
+    "test_windows": "fmu",
+    "test_cli": "cosim",
+    "test_libcosim": "cosim",
+    "test_native_loop": "cosim",
+    "test_toolchains": "cosim",
+    "test_examples": "studies",
+    "test_margins": "studies",
+    "test_paper_regression": "studies",
+    "test_regress": "studies",
+    "test_sweep": "studies",
+    "test_tune": "studies",
+}
+LAYERS = ("core", "fmu", "cosim", "studies")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Give every test its layer marker; a test module missing from the table is an error
+    (so that a new module is placed in a layer, not left out of every ``-m`` selection)."""
+    for item in items:
+        if any(item.get_closest_marker(layer) for layer in LAYERS):
+            continue
+        module = item.module.__name__.rpartition(".")[2]
+        if module not in LAYER_OF_MODULE:
+            raise pytest.UsageError(f"{module} has no layer: add it to LAYER_OF_MODULE")
+        item.add_marker(LAYER_OF_MODULE[module])
 
 
 @pytest.fixture(scope="session")

@@ -93,6 +93,7 @@ def test_bpnn_state_round_trip_includes_the_hidden_layer():
     assert other.step(0.5, 1.0) == ctrl.step(0.5, 1.0)
 
 
+@pytest.mark.fmu
 @pytest.mark.parametrize("approximator", ["rbf", "bpnn"])
 def test_comparison_fmus_build_and_validate(tmp_path, approximator):
     from controller_fmu.build import build_controller_fmu

@@ -201,7 +201,7 @@ def test_written_ssp_is_valid_and_simulates_with_fmpy(full_run):
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import read_ssd
 
-    from mtn_fmu.ssp import fmpy_parameter_set
+    from mtn_fmu.cosim.ssp import fmpy_parameter_set
 
     ssp = full_run[3] / "loop.ssp"
     ssd = read_ssd(str(ssp), validate=True)
@@ -224,7 +224,7 @@ def test_ssp_master_adds_one_sample_of_measurement_delay(full_run):
     step's start time). Measured: the same to the last bit."""
     from fmpy.ssp.simulation import simulate_ssp
 
-    from mtn_fmu.ssp import fmpy_parameter_set
+    from mtn_fmu.cosim.ssp import fmpy_parameter_set
 
     ssp = full_run[3] / "loop.ssp"
     result = simulate_ssp(

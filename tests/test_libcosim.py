@@ -43,11 +43,11 @@ from plant_models import HydraulicServo
 if sys.version_info < (3, 11):
     pytest.skip("libcosimpy needs Python >= 3.11", allow_module_level=True)
 try:
-    import libcosimpy  # noqa: F401  # mtn_fmu.libcosim imports it only when it runs
+    import libcosimpy  # noqa: F401  # mtn_fmu.cosim.libcosim imports it only when it runs
 except ImportError as exc:  # the test extra installs it
     missing(f"libcosimpy is not installed ({exc}; pip install -e '.[test]')")
 
-from mtn_fmu.libcosim import LibcosimLoop, cosimulate_libcosim, libcosim_version, run_libcosim
+from mtn_fmu.cosim.libcosim import LibcosimLoop, cosimulate_libcosim, libcosim_version, run_libcosim
 
 H = SCENARIOS["step"].step_size
 FULL = SCENARIOS["step"].stop_time

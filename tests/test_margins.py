@@ -1,4 +1,4 @@
-"""The margins study (``mtn_fmu.margins``, ``mtn-fmu margins``) and the measurement options it
+"""The margins study (``mtn_fmu.studies.margins``, ``mtn-fmu margins``) and the measurement
 rests on (``cosimulate``'s delay, noise, quantisation, drive scale; the scenario files'
 ``[measurement]``).
 
@@ -21,7 +21,8 @@ from controller_fmu.variables import parameter_values
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop
 from mtn_fmu.cli import main
 from mtn_fmu.cosim import cosimulate
-from mtn_fmu.margins import (
+from mtn_fmu.presets import PRESETS, preset
+from mtn_fmu.studies.margins import (
     GROUPS,
     MarginCase,
     MarginRow,
@@ -31,8 +32,7 @@ from mtn_fmu.margins import (
     plant_constants,
     run_margins,
 )
-from mtn_fmu.presets import PRESETS, preset
-from mtn_fmu.scenario import RIPPLE_WINDOW, MeasurementSpec, parse_scenario, u_ripple
+from mtn_fmu.studies.scenario import RIPPLE_WINDOW, MeasurementSpec, parse_scenario, u_ripple
 from plant_models import HydraulicServo
 
 H = 1e-4

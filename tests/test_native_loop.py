@@ -1,4 +1,4 @@
-"""The native loop (``controller_fmu/native/host/cosim_loop.c``, :mod:`mtn_fmu.native_loop`)
+"""The native loop (``controller_fmu/native/host/cosim_loop.c``, :mod:`mtn_fmu.cosim.native_loop`)
 against the Python loop of :func:`mtn_fmu.cosim.cosimulate`, and FMI 3.0 FMUs in both.
 
 The two loops drive the same FMU binaries in one process with the same calls in the same
@@ -24,7 +24,7 @@ from fmpy.fmi1 import FMICallException
 
 from mtn_fmu import SineReference, StepReference
 from mtn_fmu.cosim import CosimulationError, cosimulate
-from mtn_fmu.native_loop import LoopUnavailableError, library_path
+from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 
 H = 1e-4
 DIVERGING = {"control.k": 1000.0, "estimator.w_norm_max": 1e3}
@@ -301,7 +301,7 @@ def test_library_compiled_once_into_the_cache(tmp_path, monkeypatch):
     # a fresh cache in a fresh process: compiled on first use, then taken from the cache
     code = (
         "import os, time\n"
-        "from mtn_fmu.native_loop import library_path, load_library\n"
+        "from mtn_fmu.cosim.native_loop import library_path, load_library\n"
         "p = library_path(); m = os.stat(p).st_mtime_ns; load_library()\n"
         "assert library_path(build=False) == p and os.stat(p).st_mtime_ns == m\n"
         "print(p)\n"
@@ -317,7 +317,7 @@ def test_library_compiled_once_into_the_cache(tmp_path, monkeypatch):
     blocker = tmp_path / "a-file"
     blocker.write_text("")
     env["MTN_FMU_CACHE"] = str(blocker / "cache")
-    own = "from mtn_fmu.native_loop import load_library\nprint(load_library()._name)\n"
+    own = "from mtn_fmu.cosim.native_loop import load_library\nprint(load_library()._name)\n"
     out = subprocess.run(
         [sys.executable, "-c", own], env=env, capture_output=True, text=True, check=True
     )
@@ -365,8 +365,8 @@ seed = 5
 
 
 def _sweep_table(controller: Path, plant: Path, out: Path, **kwargs) -> bytes:
-    from mtn_fmu.scenario import load_scenario
-    from mtn_fmu.sweep import run_sweep
+    from mtn_fmu.studies.scenario import load_scenario
+    from mtn_fmu.studies.sweep import run_sweep
 
     study = out.with_suffix(".toml")
     study.write_text(
@@ -380,13 +380,13 @@ def _sweep_table(controller: Path, plant: Path, out: Path, **kwargs) -> bytes:
 def _loaded_loop_library() -> str:
     """In a Dask worker: the loop library this process loads (compiled into its cache if
     it is not there yet)."""
-    import mtn_fmu.native_loop as native_loop
+    import mtn_fmu.cosim.native_loop as native_loop
 
     return native_loop.load_library()._name
 
 
 def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_path, monkeypatch):
-    import mtn_fmu.native_loop as native_loop
+    import mtn_fmu.cosim.native_loop as native_loop
 
     c2, p2, p3 = fmus[("c", 2)], fmus[("p", 2)], fmus[("p", 3)]
     table = _sweep_table(c2, p2, tmp_path / "native", workers=1)
@@ -423,7 +423,7 @@ def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_pat
 
 
 def test_margins_with_the_fmi3_plant_gives_the_fmi2_figures(fmus):
-    from mtn_fmu.margins import MarginSpec, plant_constants, run_margins
+    from mtn_fmu.studies.margins import MarginSpec, plant_constants, run_margins
 
     assert plant_constants(fmus[("p", 3)]) == plant_constants(fmus[("p", 2)])
     two = run_margins(fmus[("c", 2)], fmus[("p", 2)], spec=MarginSpec.quick(), workers=1)
@@ -444,7 +444,7 @@ def test_margins_with_the_fmi3_plant_gives_the_fmi2_figures(fmus):
 
 
 def test_regress_scenario_on_the_fmi3_plant(fmus, tmp_path):
-    from mtn_fmu.scenario import load_scenario, run_scenario
+    from mtn_fmu.studies.scenario import load_scenario, run_scenario
 
     path = tmp_path / "s.toml"
     text = SWEEP.split("[sweep]")[0].replace("{{", "{").replace("}}", "}")

@@ -15,8 +15,8 @@ import pytest
 
 from mtn_fmu import StepReference
 from mtn_fmu.cli import main
-from mtn_fmu.regress import check_golden
-from mtn_fmu.scenario import ScenarioError, load_scenario, read_signal_csv, scenario_metrics
+from mtn_fmu.studies.regress import check_golden
+from mtn_fmu.studies.scenario import ScenarioError, load_scenario, read_signal_csv, scenario_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -153,7 +153,7 @@ def test_update_golden_only_when_asked(tmp_path, capsys):
 
 def test_golden_band_is_pointwise(built_fmus):
     """The band: |actual - golden| <= atol + rtol |golden| at the golden file's points."""
-    from mtn_fmu.scenario import run_scenario
+    from mtn_fmu.studies.scenario import run_scenario
 
     scenario = load_scenario(CI_STEP).with_changes(stop_time=0.01)
     result = run_scenario(scenario, *built_fmus)

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from mtn_fmu import StepReference
-from mtn_fmu import sweep as sweep_module
 from mtn_fmu.cli import main
 from mtn_fmu.cosim import cosimulate
-from mtn_fmu.scenario import ScenarioError, load_scenario
-from mtn_fmu.sweep import SweepError, apply_run, expand_runs, run_sweep
+from mtn_fmu.studies import sweep as sweep_module
+from mtn_fmu.studies.scenario import ScenarioError, load_scenario
+from mtn_fmu.studies.sweep import SweepError, apply_run, expand_runs, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 CI_STEP = ROOT / "scenarios" / "ci" / "paper_step_ci.toml"
@@ -280,8 +280,8 @@ def test_shipped_sweeps_figures(name, figures, built_fmus, native_fmus):
     """``scenarios/README.md``'s sweep figures (``mtn-fmu sweep scenarios/sweeps/NAME.toml``,
     its ``summary.md``): the runs of the extreme RMSEs again, on the native FMUs (10 times
     faster; 3e-14 in y from the Python FMUs the sweep runs), relative 1e-6."""
-    from mtn_fmu.scenario import run_scenario
-    from mtn_fmu.sweep import nominal_values
+    from mtn_fmu.studies.scenario import run_scenario
+    from mtn_fmu.studies.sweep import nominal_values
 
     scenario = load_scenario(ROOT / "scenarios" / "sweeps" / f"{name}.toml")
     runs = expand_runs(scenario, nominal_values(scenario, *built_fmus))

@@ -462,7 +462,7 @@ def test_cosim_ssp_packs_the_native_fmus_that_ran_with_the_step_size(ssp_run):
 def test_the_ssp_runs_in_fmpy_with_cosimulates_figures_one_sample_late(ssp_run, delayed_cosim):
     from fmpy.ssp.simulation import simulate_ssp
 
-    from mtn_fmu.ssp import fmpy_parameter_set
+    from mtn_fmu.cosim.ssp import fmpy_parameter_set
 
     ssp, _ = ssp_run
     result = simulate_ssp(
@@ -479,7 +479,7 @@ def test_the_ssp_runs_in_fmpy_with_cosimulates_figures_one_sample_late(ssp_run, 
 def test_the_ssp_runs_in_libcosims_ssp_loader_one_sample_late(ssp_run, delayed_cosim):
     """libcosim's own SSP loader (the step from the file): row k + 1 is cosimulate's row
     k with the delay (libcosim observes at the end of a step)."""
-    from mtn_fmu.libcosim import simulate_ssp_libcosim
+    from mtn_fmu.cosim.libcosim import simulate_ssp_libcosim
 
     ssp, _ = ssp_run
     result = simulate_ssp_libcosim(ssp, 0.05)
@@ -493,8 +493,8 @@ def test_libcosims_loader_refuses_an_open_system_with_a_clear_error(native_fmus,
     """A time-varying reference keeps the system input ``y_ref`` (for FMPy's ``input``),
     which libcosim's loader cannot take: a load error, not a crash."""
     from mtn_fmu.cosim import FmuLoadError
-    from mtn_fmu.libcosim import simulate_ssp_libcosim
-    from mtn_fmu.ssp import write_ssp
+    from mtn_fmu.cosim.libcosim import simulate_ssp_libcosim
+    from mtn_fmu.cosim.ssp import write_ssp
 
     ssp = write_ssp(
         tmp_path / "open.ssp",

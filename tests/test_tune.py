@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 from mtn_fmu.cli import main
+from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.tune import (
     PlantRunner,
     TuneError,
     TuneInputError,
     TuneRequest,
     identify,
-    read_parameters_file,
     tune,
     write_tuned_parameters,
 )
@@ -100,7 +100,7 @@ def test_the_design_passes_its_check(tuned):
 
 def test_parameters_file_round_trip(tuned, tmp_path):
     path = write_tuned_parameters(tuned, tmp_path / "hydraulic.toml")
-    file = read_parameters_file(path)
+    file = read_parameter_file(path)
     assert file.structure == tuned.design.structure
     assert file.values == tuned.design.values()
     text = path.read_text()
@@ -192,7 +192,7 @@ def test_limits_that_cannot_hold_the_output(tuned):
 def test_the_file_everywhere_parameters_are_set(tuned, hydraulic, tmp_path):
     """``cosim --parameters``, ``build --parameters`` (the FMU then runs tuned with no
     parameter set), a scenario's ``parameters_file``: the same run."""
-    from mtn_fmu.scenario import load_scenario, run_scenario
+    from mtn_fmu.studies.scenario import load_scenario, run_scenario
 
     path = write_tuned_parameters(tuned, tmp_path / "tuned.toml")
     code, _, err = _cli(
@@ -222,7 +222,7 @@ def test_the_file_everywhere_parameters_are_set(tuned, hydraulic, tmp_path):
         "[run]\nstop_time = 0.2\n"
     )
     s = load_scenario(scenario)
-    assert dict(s.controller.parameters) == read_parameters_file(path).values
+    assert dict(s.controller.parameters) == read_parameter_file(path).values
     result = run_scenario(s, native, hydraulic)
     np.testing.assert_allclose(result["y"], a["y"], rtol=0, atol=1e-12)
     # the wrong structure is refused
@@ -234,18 +234,18 @@ def test_parameters_file_errors(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[parameters\n")
     with pytest.raises(ValueError, match="is not a TOML file"):
-        read_parameters_file(bad)
+        read_parameter_file(bad)
     bad.write_text("[other]\nx = 1\n")
     with pytest.raises(ValueError, match="unknown tables"):
-        read_parameters_file(bad)
+        read_parameter_file(bad)
     bad.write_text('[parameters]\n"control.k" = [1, 2]\n')
     with pytest.raises(ValueError, match="must be a number, bool or string"):
-        read_parameters_file(bad)
+        read_parameter_file(bad)
     bad.write_text('[structure]\nn = 9\n[parameters]\n"control.k" = 2.0\n')
     with pytest.raises(ValueError, match=r"\[structure\]"):
-        read_parameters_file(bad)
+        read_parameter_file(bad)
     with pytest.raises(ValueError, match="cannot read"):
-        read_parameters_file(tmp_path / "missing.toml")
+        read_parameter_file(tmp_path / "missing.toml")
 
 
 #: The new plants of ``plant_models/c`` as ``examples/tune_study.py`` commissions them

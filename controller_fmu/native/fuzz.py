@@ -39,6 +39,7 @@ from controller_fmu.native.build import (
     prepare_sources,
     sanitizer_compiler,
 )
+from mtn_fmu.errors import InputError, RunError
 
 __all__ = [
     "CORPUS_DIR",
@@ -114,7 +115,7 @@ def build_fuzzer(target: str, output_dir: str | Path, compiler: str | None = Non
         No clang, or the compilation failed (with the command and its stderr).
     """
     if target not in TARGETS:
-        raise ValueError(f"unknown fuzz target {target!r}; one of {', '.join(TARGETS)}")
+        raise InputError(f"unknown fuzz target {target!r}; one of {', '.join(TARGETS)}")
     model_name, version = TARGETS[target]
     cc = compiler or sanitizer_compiler()
     output_dir = Path(output_dir)
@@ -129,7 +130,7 @@ def build_fuzzer(target: str, output_dir: str | Path, compiler: str | None = Non
                 [HARNESS, *sources], [work, fmi_headers()], exe, cc, flags, shared=False
             )
         except RuntimeError as exc:
-            raise RuntimeError(f"the {target} fuzzer: {exc}") from None
+            raise RunError(f"the {target} fuzzer: {exc}") from None
     return exe
 
 

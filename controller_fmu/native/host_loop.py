@@ -16,6 +16,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from controller_fmu.native.build import Platform
+from mtn_fmu.errors import InputError
 from mtn_fmu.metrics import TrackingMetrics
 
 __all__ = ["HostLoop", "HostReport", "host_arguments", "parse_host_output"]
@@ -57,7 +58,7 @@ def host_arguments(
         md = read_model_description(str(folder / "modelDescription.xml"))
         fmi = int(md.fmiVersion[0])
         if version is not None and fmi != version:
-            raise ValueError(f"{controller_dir} and {plant_dir} are of different FMI versions")
+            raise InputError(f"{controller_dir} and {plant_dir} are of different FMI versions")
         version = fmi
         library = Path(folder).resolve() / target.binary(md.coSimulation.modelIdentifier, fmi)
         if not library.is_file():
@@ -120,7 +121,7 @@ def parse_host_output(stdout: str) -> HostReport:
             )
             speed = re.search(r"^loop: ([0-9.]+) us per step", text, flags=re.M)
             if final is None or metrics is None or speed is None:
-                raise ValueError("a loop without its final values, metrics or speed")
+                raise InputError("a loop without its final values, metrics or speed")
             loops.append(
                 HostLoop(
                     fmi_version=version,
@@ -133,8 +134,8 @@ def parse_host_output(stdout: str) -> HostReport:
                 )
             )
     except ValueError as exc:
-        raise ValueError(f"not a complete host report ({exc}):\n{stdout}") from None
+        raise InputError(f"not a complete host report ({exc}):\n{stdout}") from None
     verdict = stdout.strip().splitlines()[-1] if stdout.strip() else ""
     if not loops or verdict not in ("PASSED", "FAILED"):
-        raise ValueError(f"not a complete host report:\n{stdout}")
+        raise InputError(f"not a complete host report:\n{stdout}")
     return HostReport(tuple(loops), verdict == "PASSED")

@@ -25,13 +25,15 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from mtn_fmu.errors import RunError
+
 __all__ = ["WINE_PACKAGES", "WineSession", "WineUnavailableError", "find_wine", "wine_session"]
 
 #: The Debian packages that provide ``wine`` for 64-bit programs.
 WINE_PACKAGES = ("wine", "wine64")
 
 
-class WineUnavailableError(RuntimeError):
+class WineUnavailableError(RunError):
     """``wine`` or ``wineserver`` is not on PATH."""
 
 

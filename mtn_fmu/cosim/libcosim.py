@@ -18,20 +18,32 @@ ended there (for the controller's outputs, those it computed at ``t_{k-1}``).
 
 :func:`run_libcosim` runs several loops in one execution (several instances of the same
 FMUs in one process, stepped by libcosim's worker threads).
+
+``libcosimpy`` is imported inside the functions that use it: it is an optional dependency
+(the ``test`` extra, Python >= 3.11), and the rest of the project runs without it.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
+import shutil
+import tempfile
+import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import numpy as np
+from fmpy.fmi1 import FMICallException
 from numpy.typing import NDArray
 
-from mtn_fmu.cosim import CosimulationError, CosimulationResult, FmuLoadError
+from mtn_fmu.cosim.loader import FmuLoadError, load_fmu, set_start_values
+from mtn_fmu.cosim.runner import CosimulationError, CosimulationResult
+from mtn_fmu.cosim.ssp import OSP
+from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import ParameterValue
 
 __all__ = [
@@ -81,8 +93,6 @@ class LibcosimLoop:
 
 def libcosim_version() -> str:
     """The version of the libcosim inside ``libcosimpy`` (e.g. ``0.11.2``)."""
-    import ctypes
-
     from libcosimpy._internal import libcosimc  # the library libcosimpy itself loads
 
     class Version(ctypes.Structure):
@@ -135,18 +145,12 @@ def _check_initialisation(path: Path, name: str, values: Mapping[str, ParameterV
     the native controller does for an invalid parameter. The same initialisation here
     turns that into an exception with the FMU's message, before libcosim sees the FMU.
     """
-    import shutil
-
-    from fmpy.fmi1 import FMICallException
-
-    from mtn_fmu.cosim import _load, _set_parameters
-
     log: list[str] = []
-    fmu = _load(path, name, log, debug=False)
+    fmu = load_fmu(path, name, log)
     try:
         fmu.instance.setupExperiment(startTime=0.0)
         fmu.instance.enterInitializationMode()
-        _set_parameters(fmu, values)
+        set_start_values(fmu, values)
         fmu.instance.exitInitializationMode()
     except FMICallException as exc:
         detail = "; ".join(log) or str(exc)
@@ -212,12 +216,12 @@ def run_libcosim(
         and steps * h_ns == stop_ns
         and abs(h_ns - step_size * _NANO) < 1e-6 * h_ns
     ):
-        raise ValueError(
+        raise InputError(
             f"need step_size > 0 in whole nanoseconds and stop_time a whole number of steps, "
             f"got {step_size!r}, {stop_time!r}"
         )
     if not loops:
-        raise ValueError("no loop to run")
+        raise InputError("no loop to run")
     log_output_level(CosimLogLevel.ERROR)
     execution = CosimExecution.from_step_size(h_ns)
     observer = CosimObserver.create_time_series(buffer_size=steps + 1)
@@ -328,7 +332,7 @@ def simulate_ssp_libcosim(
     stop_time: float,
     record: Sequence[str] = ("plant.y", "controller.u"),
 ) -> NDArray[np.void]:
-    """Load an SSP file (:func:`mtn_fmu.ssp.write_ssp`'s closed loop) with libcosim's own
+    """Load an SSP file (:func:`mtn_fmu.cosim.ssp.write_ssp`'s closed loop) with libcosim's own
     SSP loader and run it with the step of its ``DefaultExperiment`` (the OSP
     ``FixedStepAlgorithm`` annotation) to ``stop_time``.
 
@@ -354,16 +358,11 @@ def simulate_ssp_libcosim(
     CosimulationError
         libcosim stopped the run (an FMU refused a step).
     """
-    import tempfile
-    import zipfile
-    from xml.etree import ElementTree
-
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
-    from mtn_fmu.ssp import OSP
 
     path = Path(ssp_file)
     if not path.is_file():
@@ -380,7 +379,7 @@ def simulate_ssp_libcosim(
         stop_ns = round(stop_time * _NANO)
         steps = stop_ns // h_ns if h_ns > 0 else 0
         if not (steps > 0 and steps * h_ns == stop_ns):
-            raise ValueError(f"stop_time {stop_time!r} is not a whole number of steps of {path}")
+            raise InputError(f"stop_time {stop_time!r} is not a whole number of steps of {path}")
         log_output_level(CosimLogLevel.ERROR)
         try:  # libcosimpy signals a refused file with an assertion
             execution = CosimExecution.from_ssp_file(tmp)

@@ -6,8 +6,8 @@ construction. Every problem raises :class:`ScenarioError` (a ``ValueError``) nam
 and the offending key, e.g. ``scenarios/x.toml: run.stop_time: must be a finite number > 0,
 got -1``.
 
-``mtn-fmu regress`` (:mod:`mtn_fmu.regress`) runs scenarios against their thresholds and
-golden results; ``mtn-fmu sweep`` (:mod:`mtn_fmu.sweep`) runs the ``[sweep]`` study of one.
+``mtn-fmu regress`` (:mod:`mtn_fmu.studies.regress`) runs scenarios against their thresholds and
+golden results; ``mtn-fmu sweep`` (:mod:`mtn_fmu.studies.sweep`) runs the ``[sweep]`` study of one.
 :func:`resolve_fmus` and :func:`run_scenario` are what both use to run a scenario.
 """
 
@@ -26,8 +26,14 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import uniform_filter1d
 
-from mtn_fmu.parameters import ParameterValue
+from controller_fmu.build import build_controller_fmu, build_plant_fmu
+from mtn_fmu.cosim import cosimulate
+from mtn_fmu.errors import InputError
+from mtn_fmu.metrics import tracking_metrics
+from mtn_fmu.parameter_file import read_parameter_file
+from mtn_fmu.parameters import ControllerStructure, ParameterValue
 from mtn_fmu.reference import SineReference, StepReference, TableReference
 
 if sys.version_info >= (3, 11):
@@ -80,7 +86,7 @@ RIPPLE_WINDOW = 0.01
 PLANT_MODELS = ("hydraulic",)
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario file is unusable: missing, not TOML, or a key with a bad value.
 
     Parameters
@@ -148,7 +154,6 @@ def _pairs(values: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> tuple[tuple
 
 
 def _structure_default(name: str) -> Any:
-    from mtn_fmu.parameters import ControllerStructure
 
     return getattr(ControllerStructure(), name)
 
@@ -162,7 +167,6 @@ class ControllerBuild:
     approximator: str = field(default_factory=lambda: _structure_default("approximator"))
 
     def __post_init__(self) -> None:
-        from mtn_fmu.parameters import ControllerStructure
 
         try:
             ControllerStructure(n=self.n, t=self.t, approximator=self.approximator)
@@ -833,12 +837,11 @@ def _fmu(top: _Table, role: str) -> FmuSetup:
 
 def _parameters_file(t: _Table) -> tuple[Any, dict[str, Any]]:
     """``(structure or None, values)`` of ``[controller] parameters_file``."""
-    from mtn_fmu.tune import read_parameters_file
 
     key = t.key("parameters_file")
     file = t.string("parameters_file")
     try:
-        tuned = read_parameters_file(Path(file or ""))
+        tuned = read_parameter_file(Path(file or ""))
     except ValueError as exc:
         raise ScenarioError(key, str(exc)) from exc
     return tuned.structure, tuned.values
@@ -974,15 +977,12 @@ class FmuBuilder:
         if build not in self._built:
             out = self.directory / build.label  # type: ignore[union-attr]
             if isinstance(build, ControllerBuild):
-                from controller_fmu.build import build_controller_fmu
-                from mtn_fmu.parameters import ControllerStructure
 
                 structure = ControllerStructure(
                     n=build.n, t=build.t, approximator=build.approximator
                 )
                 self._built[build] = build_controller_fmu(out, structure)
             else:
-                from controller_fmu.build import build_plant_fmu
 
                 self._built[build] = build_plant_fmu(out)
         return self._built[build]
@@ -1005,7 +1005,6 @@ def run_scenario(scenario: Scenario, controller_fmu: str | Path, plant_fmu: str 
     mtn_fmu.cosim.FmuLoadError, mtn_fmu.cosim.CosimulationError
         As :func:`~mtn_fmu.cosim.cosimulate`.
     """
-    from mtn_fmu.cosim import cosimulate
 
     run = scenario.run
     return cosimulate(
@@ -1033,7 +1032,6 @@ def scenario_metrics(
 ) -> dict[str, float]:
     """The metrics of :data:`METRICS` of one result (NaN where undefined); the ``u_*``
     metrics need the ``control`` column."""
-    from mtn_fmu.metrics import tracking_metrics
 
     nan = float("nan")
     y = np.asarray(data[output], dtype=float)
@@ -1060,7 +1058,6 @@ def scenario_metrics(
 def u_ripple(u: NDArray[np.float64], time: NDArray[np.float64]) -> float:
     """Standard deviation of ``u`` about its centred moving average over
     :data:`RIPPLE_WINDOW` (SciPy's ``uniform_filter1d``, edges reflected)."""
-    from scipy.ndimage import uniform_filter1d
 
     if len(u) < 2:
         return 0.0
@@ -1098,12 +1095,12 @@ def read_signal_csv(path: str | Path) -> dict[str, NDArray[np.float64]]:
     with path.open(newline="", encoding="utf-8") as f:
         rows = list(csv.reader(f))
     if not rows or not rows[0]:
-        raise ValueError(f"{path}: empty CSV")
+        raise InputError(f"{path}: empty CSV")
     names = [n.strip().strip('"') for n in rows[0]]
     try:
         table = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
     except ValueError as exc:
-        raise ValueError(f"{path}: not a CSV of numbers: {exc}") from exc
+        raise InputError(f"{path}: not a CSV of numbers: {exc}") from exc
     if table.ndim != 2 or table.shape[1] != len(names) or table.shape[0] == 0:
-        raise ValueError(f"{path}: expected rows of {len(names)} numbers under the header")
+        raise InputError(f"{path}: expected rows of {len(names)} numbers under the header")
     return {n: table[:, j] for j, n in enumerate(names)}

@@ -32,6 +32,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from controller_fmu.native.build import (
+    LINUX64,
+    LOOP_SOURCE,
+    WIN64,
+    ToolchainMissingError,
+    compile_loop_library,
+)
+from mtn_fmu.errors import InputError, RunError
+
 __all__ = [
     "CALLS",
     "LoopUnavailableError",
@@ -63,7 +72,7 @@ CALLS: tuple[tuple[str, str, str], ...] = (
 DONE, STOP_STATUS, STOP_TERMINATE, STOP_QUANTIZE = 0, 1, 2, 3
 
 
-class LoopUnavailableError(RuntimeError):
+class LoopUnavailableError(RunError):
     """The native loop cannot run here (no C compiler for this platform, or a Python FMU)."""
 
 
@@ -147,8 +156,6 @@ def cache_dir() -> Path:
 
 def _host_platform() -> Any:
     """The :class:`~controller_fmu.native.build.Platform` of this process."""
-    from controller_fmu.native.build import LINUX64, WIN64, ToolchainMissingError
-
     if sys.platform.startswith("linux"):
         return LINUX64
     if sys.platform == "win32":
@@ -174,12 +181,6 @@ def library_path(build: bool = True) -> Path:
         No compiler for this platform, the compilation failed, or (``build=False``) the
         library is not cached.
     """
-    from controller_fmu.native.build import (
-        LOOP_SOURCE,
-        ToolchainMissingError,
-        compile_loop_library,
-    )
-
     try:
         target = _host_platform()
         key = hashlib.sha256(
@@ -340,7 +341,7 @@ class NativeLoop:
         (p_vr, _), (ci_vr, ci_buf), (co_vr, _), (pi_vr, pi_buf) = ports
         for rows in (plant_rows, ctrl_rows):
             if not (rows.flags.c_contiguous and rows.dtype == np.float64):
-                raise ValueError("the result arrays must be C-contiguous float64")
+                raise InputError("the result arrays must be C-contiguous float64")
         # everything the library reads stays referenced here for the loop's lifetime
         self._keep = [
             np.ascontiguousarray(times, dtype=np.float64),

@@ -1,32 +1,44 @@
-"""``mtn-fmu``: one command line with subcommands.
-
-* ``mtn-fmu build``: write every FMU the project makes into ``--output-dir`` (``dist/``);
-  ``--example-plants`` adds the example plant FMUs written in C (``plant_models/c``).
-* ``mtn-fmu cosim``: co-simulate the controller FMU with a plant FMU through FMPy, print the
-  metrics, write the result (CSV), a plot (PNG) and optionally an SSP of the loop.
-* ``mtn-fmu validate``: FMPy's validation of FMUs.
-* ``mtn-fmu docs``: the FMU variable tables as Markdown (``docs/fmu-variables.md``).
-* ``mtn-fmu regress``: scenario files against their thresholds and golden results
-  (Markdown summary, JUnit XML).
-* ``mtn-fmu sweep``: the parameter grid or Monte Carlo study of a scenario file, in worker
-  processes or on a Dask cluster; resumable.
-* ``mtn-fmu margins``: the robustness margins of a controller setup on a plant FMU (plant
-  constants, noise, quantisation, delay, an input limit), judged by the robustness targets.
-* ``mtn-fmu tune``: commission a plant FMU: experiments, identification, a design, its check;
-  the parameter values written to a file that ``cosim``, ``build``, scenario files take.
-
-Exit codes: 0 success; 1 the run failed (an FMU refused a step, validation found problems);
-2 unusable input (bad options, missing or malformed files, unknown variables).
-"""
+"""The ``mtn-fmu`` subcommands: each ``cmd_<name>(args)`` runs one and returns its exit
+code; :mod:`mtn_fmu.cli` defines the options and maps exceptions to exit codes."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
+import tempfile
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
+from xml.etree import ElementTree
 
+from fmpy.util import write_csv
+from fmpy.validation import validate_fmu
+
+from controller_fmu.build import build_all, variable_docs
+from controller_fmu.native.build import (
+    LINUX64,
+    build_native_fmu,
+    build_native_fmus,
+    controller_model,
+    platform_report,
+    select_platforms,
+)
+from controller_fmu.variables import parameter_values, parameters_from_file_values
+from mtn_fmu.cosim import CosimulationError, cosimulate
+from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
+from mtn_fmu.cosim.ssp import write_ssp
+from mtn_fmu.errors import InputError
+from mtn_fmu.parameter_file import read_parameter_file
+from mtn_fmu.parameters import ControllerStructure
+from mtn_fmu.presets import preset
 from mtn_fmu.reference import Reference, SineReference, StepReference, TableReference
+from mtn_fmu.studies.margins import MarginSpec, plant_constants, run_margins, tuned_study
+from mtn_fmu.studies.regress import run_regression
+from mtn_fmu.studies.scenario import Connections, load_scenario
+from mtn_fmu.studies.sweep import run_sweep
+from mtn_fmu.tune import TuneError, TuneInputError, TuneRequest, tune, write_tuned_parameters
+from plant_models.c_plants import build_example_plants
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 #: ``mtn-fmu sweep`` stopped by ``--max-runs`` with runs to go (none failed so far): a
@@ -34,12 +46,11 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_INCOMPLETE = 3
 
 
-class UsageError(ValueError):
+class UsageError(InputError):
     """Unusable command-line input (exit code 2)."""
 
 
 def _structure(args: argparse.Namespace):
-    from mtn_fmu.parameters import ControllerStructure
 
     return ControllerStructure(
         n=args.order,
@@ -50,38 +61,13 @@ def _structure(args: argparse.Namespace):
     )
 
 
-def _add_structure_options(p: argparse.ArgumentParser) -> None:
-    from mtn_fmu.parameters import ControllerStructure
-
-    d = ControllerStructure()
-    p.add_argument("-n", "--order", type=int, default=d.n, help=f"system order n (default {d.n})")
-    p.add_argument("-t", "--degree", type=int, default=d.t, help=f"MTN degree t (default {d.t})")
-    p.add_argument(
-        "--approximator",
-        default=d.approximator,
-        help="mtn (default), rbf or bpnn (the paper's comparison)",
-    )
-    p.add_argument(
-        "--centres",
-        type=int,
-        default=d.centres,
-        help=f"RBF centres per input (default {d.centres})",
-    )
-    p.add_argument(
-        "--hidden", type=int, default=d.hidden, help=f"BPNN hidden neurons (default {d.hidden})"
-    )
-
-
 def cmd_build(args: argparse.Namespace) -> int:
-    from controller_fmu.build import build_all
 
     structure = _structure(args)
     params = None
     if args.parameters is not None:
-        from controller_fmu.variables import parameters_from_file_values
-        from mtn_fmu.tune import read_parameters_file
 
-        tuned = read_parameters_file(args.parameters)
+        tuned = read_parameter_file(args.parameters)
         if tuned.structure is not None:
             if _structure_given(args) and tuned.structure != structure:
                 raise UsageError(
@@ -92,11 +78,6 @@ def cmd_build(args: argparse.Namespace) -> int:
     args.fmi_version = args.fmi_version or [2, 3]
     native = args.native and structure.approximator == "mtn"
     if native:
-        from controller_fmu.native.build import (
-            build_native_fmus,
-            platform_report,
-            select_platforms,
-        )
 
         try:  # before anything is written: a platform asked for but not buildable
             platforms, skipped = select_platforms(args.platforms)
@@ -117,7 +98,6 @@ def cmd_build(args: argparse.Namespace) -> int:
             return EXIT_FAILED
         for path in paths:
             print(path)
-        from mtn_fmu.native_loop import LoopUnavailableError, library_path
 
         try:  # cosimulate's native loop, compiled once into the cache
             print(f"mtn-fmu build: cosimulate's native loop: {library_path()}", file=sys.stderr)
@@ -130,7 +110,6 @@ def cmd_build(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if args.example_plants:
-        from plant_models.c_plants import build_example_plants
 
         try:
             paths = build_example_plants(args.output_dir)
@@ -144,7 +123,6 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 def _structure_given(args: argparse.Namespace) -> bool:
     """Whether the command line set a structure option (not just the defaults)."""
-    from mtn_fmu.parameters import ControllerStructure
 
     return _structure(args) != ControllerStructure()
 
@@ -206,13 +184,10 @@ def _default_fmu(given: str | None, identifier: str) -> Path:
 
 
 def cmd_cosim(args: argparse.Namespace) -> int:
-    from mtn_fmu.cosim import CosimulationError, cosimulate
-    from mtn_fmu.native_loop import LoopUnavailableError
 
     controller = _default_fmu(args.controller, "MTNController")
     plant = _default_fmu(args.plant, "HydraulicServo")
     if args.build and not (controller.is_file() and plant.is_file()):
-        from controller_fmu.build import build_all
 
         build_all(controller.parent, _structure(args))
     reference = _reference(args)
@@ -247,7 +222,6 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     except CosimulationError as exc:
         print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
         if exc.partial is not None and args.csv:
-            from fmpy.util import write_csv
 
             Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
             write_csv(args.csv, exc.partial)
@@ -261,7 +235,6 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     if args.plot:
         print(f"plot: {result.plot(args.plot)}")
     if args.ssp:
-        from mtn_fmu.ssp import write_ssp
 
         constant = args.reference == "step" and args.step_time == 0.0
         path = write_ssp(
@@ -281,7 +254,6 @@ def cmd_cosim(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from fmpy.validation import validate_fmu
 
     status = EXIT_OK
     for path in args.fmus:
@@ -304,7 +276,6 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_docs(args: argparse.Namespace) -> int:
-    from controller_fmu.build import variable_docs
 
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(variable_docs(), "utf-8")
@@ -313,7 +284,6 @@ def cmd_docs(args: argparse.Namespace) -> int:
 
 
 def cmd_regress(args: argparse.Namespace) -> int:
-    from mtn_fmu.regress import run_regression
 
     report = run_regression(
         args.files,
@@ -333,10 +303,6 @@ def cmd_regress(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    from mtn_fmu.scenario import load_scenario
-    from mtn_fmu.sweep import run_sweep
 
     scenario = load_scenario(args.scenario)
     if scenario.sweep is None:
@@ -386,11 +352,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def _parameters_file(path: Path | None, structure):
     """``(structure, values)`` of a parameters file (``mtn-fmu tune``'s output): the file's
     structure must be the controller's."""
-    from mtn_fmu.tune import read_parameters_file
 
     if path is None:
         return structure, {}
-    tuned = read_parameters_file(path)
+    tuned = read_parameter_file(path)
     if tuned.structure is not None and structure is not None and tuned.structure != structure:
         raise UsageError(
             f"{path} is for a controller with {tuned.structure}; this one has {structure} "
@@ -401,8 +366,6 @@ def _parameters_file(path: Path | None, structure):
 
 def _controller_values(args: argparse.Namespace, structure) -> dict:
     """The controller's start values: the preset's changes, then ``--set-controller``."""
-    from controller_fmu.variables import parameter_values
-    from mtn_fmu.presets import preset
 
     chosen = preset(args.preset)
     if chosen.structure != structure:
@@ -416,10 +379,6 @@ def _controller_values(args: argparse.Namespace, structure) -> dict:
 
 def _fmu_structure(path: Path):
     """The controller structure an FMU was built with (its BuildOptions)."""
-    import zipfile
-    from xml.etree import ElementTree
-
-    from mtn_fmu.parameters import ControllerStructure
 
     try:
         with zipfile.ZipFile(path) as z:
@@ -447,11 +406,7 @@ def _fmu_structure(path: Path):
 
 def _margins_tuned(args: argparse.Namespace) -> int:
     """``mtn-fmu margins --parameters FILE``: the study of the plant the file was tuned for
-    (:func:`mtn_fmu.margins.tuned_study`), its constants all, or those ``--vary`` names."""
-    import dataclasses
-    import tempfile
-
-    from mtn_fmu.margins import plant_constants, run_margins, tuned_study
+    (:func:`mtn_fmu.studies.margins.tuned_study`), its constants all, or those ``--vary`` names."""
 
     try:
         study = tuned_study(args.parameters, quick=args.quick)
@@ -484,7 +439,6 @@ def _margins_tuned(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="mtn-fmu-margins-") as tmp:
         controller = Path(args.controller) if args.controller else None
         if controller is None:
-            from controller_fmu.native.build import LINUX64, build_native_fmu, controller_model
 
             try:
                 controller = build_native_fmu(
@@ -523,12 +477,6 @@ def _margins_tuned(args: argparse.Namespace) -> int:
 
 
 def cmd_margins(args: argparse.Namespace) -> int:
-    import dataclasses
-    import tempfile
-
-    from mtn_fmu.margins import MarginSpec, run_margins
-    from mtn_fmu.presets import preset
-    from mtn_fmu.scenario import Connections
 
     if args.parameters is not None:
         return _margins_tuned(args)
@@ -548,7 +496,6 @@ def cmd_margins(args: argparse.Namespace) -> int:
         controller = Path(args.controller) if args.controller else None
         plant = Path(args.plant) if args.plant else None
         if controller is None or plant is None:
-            from controller_fmu.native.build import LINUX64, build_native_fmus
 
             try:
                 built_c, built_p = build_native_fmus(tmp, chosen.structure, (2,), (LINUX64,))
@@ -587,7 +534,6 @@ def cmd_margins(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from mtn_fmu.tune import TuneError, TuneInputError, TuneRequest, tune, write_tuned_parameters
 
     (output, feedback), *more = _parse_connections(args.feedback, {"y": "y"}).items()
     (drive, plant_input), *more_drive = _parse_connections(args.drive, {"u": "u"}).items()
@@ -631,251 +577,3 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from controller_fmu.native.build import add_platforms_option
-    from mtn_fmu import __version__
-
-    parser = argparse.ArgumentParser(
-        prog="mtn-fmu",
-        description="The adaptive MTN tracking controller of Sun et al. (2023) as FMUs: "
-        "build them, co-simulate, regress, sweep, measure margins, commission a plant.",
-        epilog="Exit codes: 0 success; 1 the run failed (an FMU refused a step, a check or "
-        "a target was missed); 2 unusable input (bad options, missing or malformed files, "
-        "unknown variables).",
-    )
-    parser.add_argument("--version", action="version", version=f"mtn-fmu {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    b = sub.add_parser("build", help="build the controller and plant FMUs")
-    b.add_argument("--output-dir", type=Path, default=Path("dist"))
-    _add_structure_options(b)
-    b.add_argument(
-        "--native",
-        action=argparse.BooleanOptionalAction,
-        default=True,
-        help="also build the native C FMUs (default: yes; needs a C compiler)",
-    )
-    b.add_argument(
-        "--fmi-version",
-        type=int,
-        choices=(2, 3),
-        action="append",
-        default=None,
-        help="FMI versions of the native FMUs (repeatable; default 2 and 3)",
-    )
-    add_platforms_option(b)
-    b.add_argument(
-        "--parameters",
-        type=Path,
-        default=None,
-        metavar="FILE.toml",
-        help="the controller's start values (and structure) from a file (mtn-fmu tune's): "
-        "the FMUs run tuned with no parameters set",
-    )
-    b.add_argument(
-        "--example-plants",
-        action="store_true",
-        help="also build the example plant FMUs in C (plant_models/c; needs a C compiler)",
-    )
-    b.set_defaults(func=cmd_build)
-
-    c = sub.add_parser("cosim", help="co-simulate the controller FMU with a plant FMU")
-    c.add_argument(
-        "--controller",
-        default=None,
-        help="controller FMU (default dist/MTNController-native-fmi2.fmu if built, else "
-        "dist/MTNController.fmu)",
-    )
-    c.add_argument(
-        "--plant",
-        default=None,
-        help="plant FMU (default dist/HydraulicServo-native-fmi2.fmu if built, else "
-        "dist/HydraulicServo.fmu)",
-    )
-    c.add_argument("--build", action="store_true", help="build the FMUs first if missing")
-    _add_structure_options(c)
-    c.add_argument("--reference", default="step", help="step | sine | csv:FILE (time,value)")
-    c.add_argument("--step-value", type=float, default=1.0, help="step: final value (1)")
-    c.add_argument("--step-time", type=float, default=0.0, help="step: when [s] (0)")
-    c.add_argument("--sine-offset", type=float, default=1.0, help="sine: offset (1)")
-    c.add_argument("--sine-amplitude", type=float, default=0.1, help="sine: amplitude (0.1)")
-    c.add_argument("--sine-omega", type=float, default=1.0, help="sine: [rad/s] (1)")
-    c.add_argument("--stop-time", type=float, default=10.0, help="[s] (10)")
-    c.add_argument(
-        "--step-size",
-        type=float,
-        default=None,
-        help="communication step [s] (default: the controller FMU's default step, its sample time)",
-    )
-    c.add_argument(
-        "--feedback",
-        action="append",
-        default=[],
-        metavar="PLANT_OUT->CTRL_IN",
-        help="plant output to controller input (default y->y); repeatable",
-    )
-    c.add_argument(
-        "--drive",
-        action="append",
-        default=[],
-        metavar="CTRL_OUT->PLANT_IN",
-        help="controller output to plant input (default u->u); repeatable",
-    )
-    c.add_argument(
-        "--parameters",
-        type=Path,
-        default=None,
-        metavar="FILE.toml",
-        help="controller parameter values from a file (mtn-fmu tune's); --set-controller "
-        "overrides them; its sample time is the default --step-size",
-    )
-    c.add_argument("--set-controller", action="append", default=[], metavar="NAME=VALUE")
-    c.add_argument("--set-plant", action="append", default=[], metavar="NAME=VALUE")
-    c.add_argument("--csv", default="out/cosim.csv", help="result CSV ('' for none)")
-    c.add_argument("--plot", default="out/cosim.png", help="plot PNG ('' for none)")
-    c.add_argument(
-        "--ssp",
-        default="",
-        help="also write the loop as an SSP file (the FMUs that ran, the step size; a step "
-        "at t = 0 as the controller's start value, so that libcosim loads it)",
-    )
-    c.add_argument("--debug-logging", action="store_true", help="FMU debug logging on")
-    c.add_argument(
-        "--loop",
-        choices=("auto", "python", "native"),
-        default="auto",
-        help="where the communication loop runs: in C when both FMUs are native (auto, "
-        "the default), or forced; the same numbers either way",
-    )
-    c.set_defaults(func=cmd_cosim)
-
-    d = sub.add_parser("docs", help="write the FMU variable tables as Markdown")
-    d.add_argument("--output", type=Path, default=Path("docs/fmu-variables.md"))
-    d.set_defaults(func=cmd_docs)
-
-    r = sub.add_parser(
-        "regress",
-        help="run scenario files against their thresholds and golden results",
-        description="Run scenario files (TOML, scenarios/README.md) through the FMPy runner; "
-        "compare with their golden CSVs and metric thresholds; write summary.md and "
-        "junit.xml. Exit 0 all passed, 1 something regressed, 2 unusable input.",
-    )
-    r.add_argument("files", nargs="+", help="scenario files or directories of them")
-    r.add_argument("--report-dir", type=Path, default=Path("out/regress"))
-    r.add_argument(
-        "--update-golden", action="store_true", help="rewrite the golden files from this run"
-    )
-    r.add_argument("--build-dir", type=Path, default=None, help="where to build FMUs")
-    r.set_defaults(func=cmd_regress)
-
-    w = sub.add_parser(
-        "sweep",
-        help="run the parameter grid or Monte Carlo study of a scenario file",
-        description="Run the [sweep] of a scenario file in worker processes or on a Dask "
-        "cluster; results.csv, summary.md and plots in --output-dir; rerun to resume. "
-        "Exit 0 all runs ok, 1 a run failed or broke a threshold, 2 unusable input, 3 "
-        "incomplete (--max-runs stopped it with runs to go, none failed).",
-    )
-    w.add_argument("scenario", help="scenario file with a [sweep] table")
-    w.add_argument("--output-dir", type=Path, default=None, help="default out/sweep/NAME")
-    w.add_argument("--workers", type=int, default=None, help="local processes (default: CPUs)")
-    w.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
-    w.add_argument("--runs", type=int, default=None, help="Monte Carlo runs (overrides file)")
-    w.add_argument("--seed", type=int, default=None, help="sweep seed (overrides file)")
-    w.add_argument("--stop-time", type=float, default=None, help="override the stop time")
-    w.add_argument("--max-runs", type=int, default=None, help="stop after N new runs")
-    w.add_argument("--overwrite", action="store_true", help="discard earlier results")
-    w.add_argument("--no-progress", action="store_true", help="no progress bar")
-    w.set_defaults(func=cmd_sweep)
-
-    g = sub.add_parser(
-        "margins",
-        help="measure a controller setup's robustness margins on a plant FMU",
-        description="Co-simulate the controller against the plant over the margins study "
-        "(each plant constant x0.5..x2, a Monte Carlo of all of them, sensor noise, "
-        "quantisation, loop delay, a u limit; on the step and the sine scenario), judge each "
-        "run by the robustness targets and write margins.csv, margins.md and margins.png. "
-        "Exit 0 every run meets its targets, 1 some run does not, 2 unusable input.",
-    )
-    g.add_argument("--controller", default=None, help="controller FMU (default: native, built)")
-    g.add_argument("--plant", default=None, help="plant FMU (default: the native hydraulic one)")
-    g.add_argument("--preset", default="default", help="controller setup (default, levant-v0.1)")
-    g.add_argument("--set-controller", action="append", default=[], metavar="NAME=VALUE")
-    g.add_argument("--set-plant", action="append", default=[], metavar="NAME=VALUE")
-    g.add_argument("--feedback", action="append", default=[], metavar="PLANT_OUT->CTRL_IN")
-    g.add_argument("--drive", action="append", default=[], metavar="CTRL_OUT->PLANT_IN")
-    g.add_argument("--quick", action="store_true", help="the short study of the tests")
-    g.add_argument("--runs", type=int, default=None, help="Monte Carlo variants (default 200)")
-    g.add_argument("--seed", type=int, default=None, help="seed of the variants and the noise")
-    g.add_argument("--travel", type=float, default=None, help="sensor range (default 2)")
-    g.add_argument("--u-limit", type=float, default=None, help="the u limit case (default 0.5)")
-    g.add_argument("--workers", type=int, default=None, help="local processes (default: CPUs)")
-    g.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
-    g.add_argument("--output-dir", type=Path, default=Path("out/margins"))
-    g.add_argument("--no-progress", action="store_true", help="no progress bar")
-    g.add_argument(
-        "--parameters",
-        type=Path,
-        default=None,
-        help="a file of mtn-fmu tune: the study of the plant it was tuned for (--plant), its "
-        "controller values and structure, cases scaled to its step and input range",
-    )
-    g.add_argument(
-        "--vary",
-        action="append",
-        default=[],
-        metavar="NAME",
-        help="with --parameters: a plant parameter to perturb (repeatable; default: every "
-        "real parameter that is not an initial state)",
-    )
-    g.set_defaults(func=cmd_margins)
-
-    tu = sub.add_parser(
-        "tune",
-        help="commission a plant FMU: design the controller from experiments on it",
-        description="Run experiments on the plant FMU (from its initial state each time), "
-        "identify its chain form, design the controller from it and check the design in "
-        "co-simulation (step, sine, noise, a sample of delay, the input gain x0.5 and x2); "
-        "write the parameter values by FMU variable name to --output. Exit 0 a design "
-        "passed its check, 1 none did (what failed on stderr), 2 unusable input.",
-    )
-    tu.add_argument("--plant", required=True, help="the plant FMU (FMI 2.0 or 3.0 co-simulation)")
-    tu.add_argument("--feedback", action="append", default=[], metavar="PLANT_OUT->y")
-    tu.add_argument("--drive", action="append", default=[], metavar="u->PLANT_IN")
-    tu.add_argument("--u-min", type=float, required=True, help="lower limit of the input")
-    tu.add_argument("--u-max", type=float, required=True, help="upper limit of the input")
-    tu.add_argument(
-        "--y-step",
-        type=float,
-        default=None,
-        help="size of the reference steps to design and check for (default: the largest "
-        "the input range allows, halved)",
-    )
-    tu.add_argument("--bandwidth", type=float, default=None, help="wanted loop bandwidth [rad/s]")
-    tu.add_argument("--sample-time", type=float, default=None, help="controller sample time [s]")
-    tu.add_argument("--order", type=int, default=None, help="relative degree n (default: found)")
-    tu.add_argument("--set-plant", action="append", default=[], metavar="NAME=VALUE")
-    tu.add_argument("--output", type=Path, required=True, metavar="FILE.toml")
-    tu.add_argument("--plot", default="", help="also plot the experiments and the check (PNG)")
-    tu.set_defaults(func=cmd_tune)
-
-    v = sub.add_parser("validate", help="validate FMUs with FMPy")
-    v.add_argument("fmus", nargs="+")
-    v.set_defaults(func=cmd_validate)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    from mtn_fmu.cosim import FmuLoadError
-
-    try:
-        return args.func(args)
-    except (UsageError, FmuLoadError, FileNotFoundError, ValueError) as exc:
-        print(f"mtn-fmu {args.command}: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-
-
-if __name__ == "__main__":
-    sys.exit(main())

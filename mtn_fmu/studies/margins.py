@@ -17,10 +17,10 @@ delay      1, 2 and 3 extra samples of loop delay
 u_limit    ``u`` limited to +-0.5 (a valve's range)
 ========== ===========================================================================
 
-Each run gives the metrics of :func:`mtn_fmu.scenario.scenario_metrics` (RMSE, final error,
+Each run gives the metrics of :func:`mtn_fmu.studies.scenario.scenario_metrics` (RMSE, final error,
 mean error and ``u`` ripple over the second half, peak ``|u|``) or the time at which it
 stopped (diverged), and is judged by :class:`MarginTargets` against the nominal run of its
-scenario. The runs go through the sweep machinery (:func:`mtn_fmu.sweep.run_tasks`: local
+scenario. The runs go through the sweep machinery (:func:`mtn_fmu.studies.sweep.run_tasks`: local
 worker processes or a Dask cluster). Written to the output directory: ``margins.csv``
 (every run), ``margins.md`` (the summary by group and scenario, then every failing run)
 and ``margins.png``.
@@ -31,6 +31,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+import os
+import re
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -38,11 +40,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from fmpy import read_model_description
+from tqdm import tqdm
 
+from mtn_fmu.errors import InputError
 from mtn_fmu.paper import SCENARIOS
 from mtn_fmu.paper import Scenario as StudyScenario
+from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.parameters import ParameterValue
-from mtn_fmu.scenario import (
+from mtn_fmu.plotting import subplots
+from mtn_fmu.reference import SineReference, StepReference
+from mtn_fmu.studies.scenario import (
     Connections,
     FmuSetup,
     MeasurementSpec,
@@ -50,6 +58,7 @@ from mtn_fmu.scenario import (
     RunSettings,
     Scenario,
 )
+from mtn_fmu.studies.sweep import RunOutcome, RunTask, SweepRun, execute_run, run_tasks
 
 __all__ = [
     "GROUPS",
@@ -112,7 +121,7 @@ class MarginSpec:
     def __post_init__(self) -> None:
         def need(ok: bool, name: str, rule: str, value: object) -> None:
             if not ok:
-                raise ValueError(f"margins: {name} {rule}, got {value!r}")
+                raise InputError(f"margins: {name} {rule}, got {value!r}")
 
         for f in self.factors:
             need(math.isfinite(f) and f > 0, "factors", "must be finite numbers > 0", self.factors)
@@ -237,7 +246,7 @@ class MarginCase:
 
     def __post_init__(self) -> None:
         if self.group not in GROUPS:
-            raise ValueError(f"margin case group must be one of {GROUPS}, got {self.group!r}")
+            raise InputError(f"margin case group must be one of {GROUPS}, got {self.group!r}")
 
 
 @dataclass(frozen=True)
@@ -287,7 +296,6 @@ class MarginsResult:
 def _initial_state(name: str) -> bool:
     """Whether a parameter's name says it is an initial state (``x0..``, ``.._0``,
     ``.._start``, ``theta0``-like), not a physical constant."""
-    import re
 
     return bool(
         name.startswith("x0") or name.endswith(("_0", "_start")) or re.fullmatch(r"[a-z]+0", name)
@@ -298,7 +306,6 @@ def plant_constants(plant_fmu: str | Path) -> dict[str, float]:
     """The plant's physical constants: its Real parameters with a finite, non-zero start
     value, without the initial state (names starting ``x0``, ending ``_0`` or ``_start``,
     or a lower-case word and ``0``)."""
-    from fmpy import read_model_description
 
     md = read_model_description(str(plant_fmu))
     out = {}
@@ -409,14 +416,14 @@ def run_margins(
     controller_parameters, plant_parameters : mapping, optional
         Start values, by variable name (the setup under study); the cases' own values
         (a plant constant, the ``u`` limit) are set on top.
-    connections : mtn_fmu.scenario.Connections, optional
+    connections : mtn_fmu.studies.scenario.Connections, optional
         By variable name; default ``y -> y``, ``u -> u``, ``y_ref``.
     constants : mapping, optional
         The plant constants to vary and their nominal values (default: every physical
         constant of the plant FMU, :func:`plant_constants`, with ``plant_parameters``
         applied).
     workers, scheduler : int, str, optional
-        As :func:`mtn_fmu.sweep.run_tasks`.
+        As :func:`mtn_fmu.studies.sweep.run_tasks`.
     output_dir : path, optional
         Where ``margins.csv``, ``margins.md`` and ``margins.png`` go (none if ``None``).
     progress : bool
@@ -430,16 +437,13 @@ def run_margins(
         An FMU is missing or unusable, a name is unknown (raised by the nominal run, before
         the study).
     """
-    from tqdm import tqdm
-
-    from mtn_fmu.sweep import RunOutcome, RunTask, SweepRun, execute_run, run_tasks
 
     spec = spec or MarginSpec()
     targets = targets or MarginTargets()
     controller_fmu, plant_fmu = Path(controller_fmu), Path(plant_fmu)
     for path in (controller_fmu, plant_fmu):
         if not path.is_file():
-            raise ValueError(f"FMU not found: {path}")
+            raise InputError(f"FMU not found: {path}")
     connections = connections or Connections()
     plant_parameters = dict(plant_parameters or {})
     if constants is None:
@@ -479,7 +483,7 @@ def run_margins(
     for task in tasks[:first]:
         outcome = execute_run(task)
         if outcome.status != "ok" and outcome.stopped_at is None:
-            raise ValueError(
+            raise InputError(
                 f"margins: the nominal {task.scenario.name} run failed: {outcome.message}"
             )
         outcomes[outcome.index] = outcome
@@ -543,21 +547,13 @@ def tuned_study(path: str | Path, quick: bool = False) -> TunedStudy:
         The file is not a parameters file of ``mtn-fmu tune`` (no ``[tune]`` table with
         the step, the output at rest, the sample time and the input range).
     """
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-
-    from mtn_fmu.reference import SineReference, StepReference
-    from mtn_fmu.tune import read_parameters_file
-
     path = Path(path)
-    tuned = read_parameters_file(path)
-    table = tomllib.loads(path.read_text("utf-8")).get("tune", {})
+    tuned = read_parameter_file(path)
+    table = tuned.record
     need = ("y_step", "output_at_rest", "sample_time", "u_limits", "connections")
     missing = [k for k in need if k not in table]
     if missing or tuned.structure is None:
-        raise ValueError(
+        raise InputError(
             f"{path} is not a file of mtn-fmu tune (its [tune] table lacks "
             f"{', '.join(missing) or '[structure]'}); --parameters needs one"
         )
@@ -621,12 +617,11 @@ def _connection_names(pairs: Sequence[str]) -> tuple[str, str]:
         out_name = pairs[0].split("->")[0].strip()
         in_name = pairs[1].split("->")[1].strip()
     except (IndexError, AttributeError) as exc:
-        raise ValueError(f"the file's connections {pairs!r} are not 'out -> y', 'u -> in'") from exc
+        raise InputError(f"the file's connections {pairs!r} are not 'out -> y', 'u -> in'") from exc
     return out_name, in_name
 
 
 def _cpu_count() -> int:
-    import os
 
     return os.cpu_count() or 1
 
@@ -784,13 +779,9 @@ def _groups(rows: Sequence[MarginRow], scenario: str) -> list[tuple[str, list[Ma
 
 def _plot(path: Path, rows: Sequence[MarginRow], targets: MarginTargets, title: str) -> None:
     """Per scenario: RMSE over nominal and final error of every run, by group."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     scenarios = list(dict.fromkeys(r.scenario for r in rows))
-    fig, axes = plt.subplots(2, len(scenarios), figsize=(6 * len(scenarios), 6.5), squeeze=False)
+    fig, axes = subplots(2, len(scenarios), figsize=(6 * len(scenarios), 6.5), squeeze=False)
     for j, scenario in enumerate(scenarios):
         mine = [r for r in rows if r.scenario == scenario]
         nominal = next((r for r in mine if r.case.group == "nominal"), None)
@@ -835,4 +826,3 @@ def _plot(path: Path, rows: Sequence[MarginRow], targets: MarginTargets, title: 
     fig.suptitle(f"Margins{': ' + title if title else ''}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

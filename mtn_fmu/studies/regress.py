@@ -1,7 +1,7 @@
 """Regression runs: scenarios against their metric thresholds and golden results.
 
 :func:`run_regression` runs each scenario file through the FMPy runner
-(:func:`mtn_fmu.scenario.run_scenario`), checks the metrics against the file's
+(:func:`mtn_fmu.studies.scenario.run_scenario`), checks the metrics against the file's
 ``[thresholds]`` and the recorded signals against the golden CSV of ``[golden]``, and
 writes a Markdown summary and a JUnit XML report (``mtn-fmu regress``).
 
@@ -33,6 +33,7 @@ from __future__ import annotations
 import datetime
 import math
 import platform
+import tempfile
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
@@ -42,10 +43,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from mtn_fmu.scenario import (
+from mtn_fmu.cosim import CosimulationError, FmuLoadError
+from mtn_fmu.errors import InputError
+from mtn_fmu.plotting import subplots
+from mtn_fmu.studies.scenario import (
     FmuBuilder,
     Scenario,
     ScenarioError,
+    load_scenario,
     read_signal_csv,
     resolve_fmus,
     run_scenario,
@@ -136,7 +141,7 @@ class ScenarioOutcome:
 
     def __post_init__(self) -> None:
         if self.status not in (PASSED, FAILED, ERROR):
-            raise ValueError(f"status must be passed, failed or error, got {self.status!r}")
+            raise InputError(f"status must be passed, failed or error, got {self.status!r}")
 
     def details(self) -> list[str]:
         """One line per check, then the artifacts."""
@@ -225,7 +230,7 @@ class RegressionReport:
             case = ET.SubElement(
                 suite,
                 "testcase",
-                classname="mtn_fmu.regress",
+                classname="mtn_fmu.studies.regress",
                 name=o.name,
                 file=str(o.path),
                 time=f"{o.duration:.3f}",
@@ -300,12 +305,12 @@ def check_golden(
     """
     spec = scenario.golden
     if spec is None:
-        raise ValueError("the scenario has no [golden] table")
+        raise InputError("the scenario has no [golden] table")
     if "time" not in golden:
-        raise ValueError(f"{spec.file}: no 'time' column")
+        raise InputError(f"{spec.file}: no 'time' column")
     missing = [s for s in spec.names if s not in golden]
     if missing:
-        raise ValueError(
+        raise InputError(
             f"{spec.file}: no column {', '.join(map(repr, missing))}; "
             "regenerate it with --update-golden"
         )
@@ -317,13 +322,13 @@ def check_golden(
     on_grid[on_grid] &= np.abs(times[k[on_grid]] - t_gold[on_grid]) <= 1e-6 * run.step_size
     if not np.all(on_grid):
         bad = float(t_gold[~on_grid][0])
-        raise ValueError(
+        raise InputError(
             f"{spec.file}: time {bad:.9g} is not a communication point of the run "
             f"([{run.start_time:g}, {run.stop_time:g}] in steps of {run.step_size:g} s); "
             "regenerate it with --update-golden"
         )
     if len(data) != run.steps + 1:
-        raise ValueError(f"the result has {len(data)} rows, the run {run.steps + 1} points")
+        raise InputError(f"the result has {len(data)} rows, the run {run.steps + 1} points")
     checks = []
     for tol in spec.signals:
         g = golden[tol.signal]
@@ -354,7 +359,7 @@ def golden_columns(scenario: Scenario, data: NDArray[np.void]) -> dict[str, NDAr
     """The columns the golden file keeps: decimated time and the golden signals."""
     spec = scenario.golden
     if spec is None:
-        raise ValueError("the scenario has no [golden] table")
+        raise InputError("the scenario has no [golden] table")
     idx = spec.indices(scenario.run)
     cols = {"time": np.asarray(data["time"], dtype=float)[idx]}
     cols.update({s: np.asarray(data[s], dtype=float)[idx] for s in spec.names})
@@ -372,8 +377,6 @@ def expand_paths(paths: Iterable[str | Path]) -> list[Path]:
 def _run_one(
     path: Path, builder: FmuBuilder, report_dir: Path, update_golden: bool, name: str | None
 ) -> ScenarioOutcome:
-    from mtn_fmu.cosim import CosimulationError, FmuLoadError
-    from mtn_fmu.scenario import load_scenario
 
     t0 = time.perf_counter()
 
@@ -483,13 +486,9 @@ def _plot_difference(
     report_dir: Path,
 ) -> Path:
     """``<name>.png``: for each failed signal, its deviation from the golden and the band."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     failed = [c for c in checks if not c.passed]
-    fig, axes = plt.subplots(len(failed), 1, sharex=True, figsize=(8, 2.2 * len(failed)))
+    fig, axes = subplots(len(failed), 1, sharex=True, figsize=(8, 2.2 * len(failed)))
     axes = np.atleast_1d(axes)
     t = golden["time"]
     k = np.searchsorted(np.asarray(data["time"]), t)
@@ -510,7 +509,6 @@ def _plot_difference(
     path = report_dir / f"{name}.png"
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 
@@ -544,7 +542,6 @@ def run_regression(
     RegressionReport
         ``exit_code`` is 0, 1 or 2 as ``mtn-fmu regress`` returns it.
     """
-    import tempfile
 
     report_dir = Path(report_dir)
     report_dir.mkdir(parents=True, exist_ok=True)

@@ -8,10 +8,9 @@ same interval. That is the order of :func:`mtn_fmu.simulate_closed_loop`, so the
 exactly when the FMUs run the same code.
 
 The loop runs in Python (over the FMUs' FMI functions), or, when both FMUs have native
-binaries (not PythonFMU's runtime), in C (:mod:`mtn_fmu.native_loop`), with the same
+binaries (not PythonFMU's runtime), in C (:mod:`mtn_fmu.cosim.native_loop`), with the same
 numbers bit for bit; ``loop="auto"`` (the default) picks the C loop where it can.
 
-This module is the only part of ``mtn_fmu`` that touches FMI; it imports FMPy.
 """
 
 from __future__ import annotations
@@ -19,16 +18,37 @@ from __future__ import annotations
 import ctypes
 import math
 import shutil
-import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+from fmpy.util import write_csv
+from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from controller_fmu.variables import coarse_step_message
+from mtn_fmu.cosim.loader import (
+    FmuLoadError,
+    LoadedFmu,
+    load_fmu,
+    require_variables,
+    set_start_values,
+)
+from mtn_fmu.cosim.native_loop import (
+    CALLS,
+    STOP_QUANTIZE,
+    STOP_TERMINATE,
+    LoopUnavailableError,
+    NativeLoop,
+    unavailable_reason,
+)
+from mtn_fmu.errors import InputError, RunError
 from mtn_fmu.parameters import ParameterValue
+from mtn_fmu.plotting import save, signals_figure
 from mtn_fmu.reference import Reference
 from mtn_fmu.simulation import SignalResult
 
@@ -40,11 +60,7 @@ __all__ = [
 ]
 
 
-class FmuLoadError(ValueError):
-    """A file is missing, is not an FMU, or lacks what the co-simulation needs."""
-
-
-class CosimulationError(RuntimeError):
+class CosimulationError(RunError):
     """An FMU refused a call during the run; ``partial`` holds what was recorded."""
 
     def __init__(self, message: str, partial: NDArray[np.void] | None, log: list[str]) -> None:
@@ -64,245 +80,27 @@ class CosimulationResult(SignalResult):
 
     def write_csv(self, path: str | Path) -> Path:
         """Write the result with FMPy's ``write_csv``."""
-        from fmpy.util import write_csv
-
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         write_csv(str(path), self.data)
         return path
 
+    def figure(self, columns: Sequence[str] | None = None) -> Figure:
+        """One panel per signal, the whole run beside its first 2 %
+        (:func:`mtn_fmu.plotting.signals_figure`); the global matplotlib backend is left
+        alone."""
+        return signals_figure(self.data, self.output_column, self.reference_column, columns)
+
     def plot(self, path: str | Path, columns: Sequence[str] | None = None) -> Path:
-        """Save a PNG with one panel per signal (matplotlib, no display needed)."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        skip = {"time", self.reference_column}
-        names = list(columns or [n for n in self.data.dtype.names if n not in skip])
-        fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(8, 1.8 * len(names)))
-        axes = np.atleast_1d(axes)
-        for ax, name in zip(axes, names, strict=True):
-            if name == self.output_column:  # the output against its reference
-                ax.plot(self.time, self.data[self.reference_column], "k--", lw=1, label="y_ref")
-            ax.plot(self.time, self.data[name], lw=1, label=name)
-            ax.set_ylabel(name)
-            ax.grid(True, alpha=0.3)
-        axes[0].legend(loc="lower right")
-        axes[-1].set_xlabel("time [s]")
-        fig.tight_layout()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        return path
-
-
-@dataclass(frozen=True)
-class _Fmu:
-    """One loaded FMU: its description, its instance and fast access to its variables."""
-
-    path: Path
-    description: Any
-    instance: Any
-    refs: dict[str, tuple[int, str]]  # name -> (valueReference, type)
-    unzipped: Path
-    python: bool = False  # PythonFMU's runtime
-
-    @property
-    def version(self) -> int:
-        """The FMI version, 2 or 3."""
-        return 2 if self.description.fmiVersion == "2.0" else 3
-
-
-def _load(path: Path, name: str, log: list[str], debug: bool) -> _Fmu:
-    from fmpy import extract, read_model_description
-
-    path = Path(path)
-    if not path.is_file():
-        raise FmuLoadError(f"FMU not found: {path}")
-    try:
-        md = read_model_description(str(path), validate=True)
-    except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:
-        raise FmuLoadError(f"{path} is not a valid FMU: {exc}") from exc
-    if md.fmiVersion not in ("2.0", "3.0"):
-        raise FmuLoadError(
-            f"{path} is an FMI {md.fmiVersion} FMU; co-simulation needs FMI 2.0 or 3.0"
-        )
-    if md.coSimulation is None:
-        raise FmuLoadError(
-            f"{path} is not an FMI {md.fmiVersion} co-simulation FMU (model exchange only)"
-        )
-    unzipped = Path(extract(str(path), include=_needed))
-    try:
-        # PythonFMU's runtime dereferences resources/slavemodule.txt without checking it:
-        # a PythonFMU FMU without it would crash the host process, so check first
-        python = _is_pythonfmu(unzipped, md)
-        if python and not (unzipped / "resources" / "slavemodule.txt").is_file():
-            raise FmuLoadError(f"{path} is a Python FMU without resources/slavemodule.txt")
-        fmu = _instantiate(md, unzipped, name, log)
-    except Exception:
-        shutil.rmtree(unzipped, ignore_errors=True)
-        raise
-    # errors and warnings always reach the log; everything with debug_logging
-    declared = {c.name for c in md.logCategories}
-    quiet = [c for c in ALWAYS_LOGGED if c in declared]
-    if debug or quiet:
-        try:
-            fmu.setDebugLogging(True, [] if debug else quiet)
-        except Exception:  # an FMU may refuse categories; its default logging stays on
-            pass
-    refs = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
-    return _Fmu(path, md, fmu, refs, unzipped, python)
-
-
-def _needed(name: str) -> bool:
-    """Whether an FMU's file is extracted: not its sources or documentation, nor the
-    binaries of other platforms (the largest part of the native FMUs)."""
-    from fmpy import platform, platform_tuple
-
-    top, _, rest = name.partition("/")
-    if top in ("sources", "documentation"):
-        return False
-    if top == "binaries":
-        return rest.partition("/")[0] in (platform, platform_tuple)
-    return True
-
-
-def _is_pythonfmu(unzipped: Path, md: Any) -> bool:
-    """Whether the FMU's binary is PythonFMU's runtime (it names its resource file)."""
-    binaries = unzipped / "binaries"
-    ident = md.coSimulation.modelIdentifier
-    for lib in binaries.glob(f"*/{ident}.*") if binaries.is_dir() else ():
-        if b"slavemodule.txt" in lib.read_bytes():
-            return True
-    return False
-
-
-#: Log categories switched on even without debug logging (the project's FMUs define them).
-ALWAYS_LOGGED = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")
-
-
-_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
-
-
-def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
-    if md.fmiVersion == "3.0":
-        return _instantiate3(md, unzipped, name, log)
-    from fmpy.fmi1 import calloc, free
-    from fmpy.fmi2 import (
-        FMU2Slave,
-        fmi2CallbackAllocateMemoryTYPE,
-        fmi2CallbackFreeMemoryTYPE,
-        fmi2CallbackFunctions,
-        fmi2CallbackLoggerTYPE,
-    )
-
-    def on_message(component, instance_name, status, category, message):
-        label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
-        log.append(f"[{label}] {instance_name.decode()}: {message.decode(errors='replace')}")
-
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(on_message)
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    try:
-        fmu = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=str(unzipped),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        fmu.instantiate(callbacks=callbacks, loggingOn=True)
-    except Exception as exc:  # no binary for this platform, or fmi2Instantiate failed
-        raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
-    fmu._mtn_callbacks = callbacks  # keep the ctypes callback alive with the instance
-    return fmu
-
-
-def _instantiate3(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
-    """An FMI 3.0 co-simulation instance (no event mode, no early return); its messages
-    go to ``log`` as the FMI 2.0 ones do (FMI 3.0's logger has no instance name)."""
-    from fmpy.fmi3 import FMU3Slave
-
-    def on_message(environment, status, category, message):
-        label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
-        text = message.decode(errors="replace") if message else ""
-        log.append(f"[{label}] {name}: {text}")
-
-    try:
-        fmu = FMU3Slave(
-            guid=md.guid,
-            unzipDirectory=str(unzipped),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        fmu.instantiate(loggingOn=True, logMessage=on_message)
-    except Exception as exc:  # no binary for this platform, or fmi3Instantiate failed
-        raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
-    return fmu
-
-
-def _require(fmu: _Fmu, names: Sequence[str], role: str) -> None:
-    missing = [n for n in names if n not in fmu.refs]
-    if missing:
-        causality = {v.name: v.causality for v in fmu.description.modelVariables}
-        wanted = ("parameter",) if "parameter" in role else ("input", "output")
-        listed = [n for n in fmu.refs if causality.get(n) in wanted]
-        kind = "parameters" if "parameter" in role else "inputs and outputs"
-        raise FmuLoadError(
-            f"{fmu.path.name} has no variable {', '.join(map(repr, missing))} ({role}); "
-            f"its {kind} are: {', '.join(listed) or 'none'}"
-        )
-
-
-def _set_parameters(fmu: _Fmu, values: Mapping[str, ParameterValue]) -> None:
-    _require(fmu, list(values), "parameter override")
-    inst = fmu.instance
-    for name, value in values.items():
-        vr, kind = fmu.refs[name]
-        try:
-            if kind in _FLOAT_TYPES:
-                number = float(value)
-            elif kind in _INTEGER_TYPES:
-                if isinstance(value, float) and not value.is_integer():
-                    raise ValueError(value)
-                number = int(value)
-            elif kind == "Boolean" and not isinstance(value, bool):
-                raise ValueError(value)
-        except (TypeError, ValueError):
-            raise FmuLoadError(
-                f"{fmu.path.name}: {name} is of type {kind}, {value!r} is not a {kind} value"
-            ) from None
-        if fmu.version == 3 and kind != "Boolean" and kind != "String":
-            setter = "setInt64" if kind == "Enumeration" else f"set{kind}"
-            getattr(inst, setter)([vr], [number])
-        elif kind == "Real":
-            inst.setReal([vr], [number])
-        elif kind in ("Integer", "Enumeration"):
-            inst.setInteger([vr], [number])
-        elif kind == "Boolean":
-            inst.setBoolean([vr], [bool(value)])
-        else:
-            inst.setString([vr], [str(value)])
-
-
-#: FMI 2.0 and 3.0 types set as a float, as an integer.
-_FLOAT_TYPES = ("Real", "Float64", "Float32")
-_INTEGER_TYPES = (
-    "Integer",
-    "Enumeration",
-    *(f"{u}Int{bits}" for u in ("", "U") for bits in (8, 16, 32, 64)),
-)
+        """Save :meth:`figure` as an image at ``path`` (no display needed)."""
+        return save(self.figure(columns), path)
 
 
 class _RealPort:
     """Preallocated ctypes buffers for one ``fmi2GetReal``/``fmi2SetReal`` (FMI 3.0:
     ``fmi3GetFloat64``/``fmi3SetFloat64``) of fixed refs."""
 
-    def __init__(self, fmu: _Fmu, names: Sequence[str]) -> None:
-        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
-
+    def __init__(self, fmu: LoadedFmu, names: Sequence[str]) -> None:
         real = "Real" if fmu.version == 2 else "Float64"
         for n in names:
             if fmu.refs[n][1] != real:
@@ -324,16 +122,14 @@ class _RealPort:
         self.set_fn(self.component, self.vrs, *self.sizes[:1], self.values, *self.sizes[1:])
 
 
-def _default_step(fmu: _Fmu) -> float | None:
+def _default_step(fmu: LoadedFmu) -> float | None:
     ex = fmu.description.defaultExperiment
     return None if ex is None or ex.stepSize is None else float(ex.stepSize)
 
 
-def _check_sample_time(ctrl: _Fmu, h: float, values: Mapping[str, ParameterValue]) -> None:
+def _check_sample_time(ctrl: LoadedFmu, h: float, values: Mapping[str, ParameterValue]) -> None:
     """Refuse at set-up, before ``t = 0``, a communication step the controller FMU would
     refuse at its first ``doStep`` (longer than its ``sample_time``)."""
-    from controller_fmu.variables import coarse_step_message
-
     start = next(
         (v.start for v in ctrl.description.modelVariables if v.name == "sample_time"), None
     )
@@ -345,7 +141,7 @@ def _check_sample_time(ctrl: _Fmu, h: float, values: Mapping[str, ParameterValue
         return  # a value the controller's initialisation refuses, naming it
     message = coarse_step_message(h, sample_time)
     if message:
-        raise ValueError(message)
+        raise InputError(message)
 
 
 def cosimulate(
@@ -405,7 +201,7 @@ def cosimulate(
         input gain is ``drive_scale`` times the one the controller was designed for. The
         recorded controller outputs are the controller's own.
     loop : {"auto", "python", "native"}
-        Where the communication loop runs: ``"native"`` in C (:mod:`mtn_fmu.native_loop`;
+        Where the communication loop runs: ``"native"`` in C (:mod:`mtn_fmu.cosim.native_loop`;
         both FMUs need native binaries, not PythonFMU's runtime, and a C compiler for the
         first use), ``"python"`` in Python, ``"auto"`` native where it can. Both give
         the same numbers bit for bit; the result's ``loop`` says which ran.
@@ -422,36 +218,36 @@ def cosimulate(
     CosimulationError
         An FMU returned an error or discard status; the FMU log and the partial result
         are attached.
-    mtn_fmu.native_loop.LoopUnavailableError
+    mtn_fmu.cosim.native_loop.LoopUnavailableError
         ``loop="native"`` where the native loop cannot run.
     """
     if loop not in LOOPS:
-        raise ValueError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
+        raise InputError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
     p2c = dict(plant_to_controller or {"y": "y"})
     c2p = dict(controller_to_plant or {"u": "u"})
     log: list[str] = []
-    ctrl = _load(Path(controller_fmu), "controller", log, debug_logging)
+    ctrl = load_fmu(Path(controller_fmu), "controller", log, debug_logging)
     try:
-        plant = _load(Path(plant_fmu), "plant", log, debug_logging)
+        plant = load_fmu(Path(plant_fmu), "plant", log, debug_logging)
     except Exception:
         ctrl.instance.freeInstance()
         shutil.rmtree(ctrl.unzipped, ignore_errors=True)
         raise
     try:
-        _require(ctrl, [*p2c.values(), reference_input], "controller input")
-        _require(ctrl, [*c2p, *record_controller], "controller output")
-        _require(plant, list(p2c), "plant output")
-        _require(plant, [*c2p.values(), *record_plant], "plant input or recorded output")
+        require_variables(ctrl, [*p2c.values(), reference_input], "controller input")
+        require_variables(ctrl, [*c2p, *record_controller], "controller output")
+        require_variables(plant, list(p2c), "plant output")
+        require_variables(plant, [*c2p.values(), *record_plant], "plant input or recorded output")
         h = step_size if step_size is not None else _default_step(ctrl) or 1e-3
         span = stop_time - start_time
         if not (math.isfinite(h) and h > 0 and math.isfinite(span) and span > 0):
-            raise ValueError(f"need step_size > 0 and stop_time > start_time, got {h}, {span}")
+            raise InputError(f"need step_size > 0 and stop_time > start_time, got {h}, {span}")
         steps = round(span / h)
         if abs(steps * h - span) > 1e-9 * span:
-            raise ValueError(f"stop_time - start_time = {span} is not a multiple of {h}")
+            raise InputError(f"stop_time - start_time = {span} is not a multiple of {h}")
         _check_sample_time(ctrl, h, controller_parameters or {})
         if not (math.isfinite(drive_scale) and drive_scale != 0):
-            raise ValueError(f"drive_scale must be a finite number other than 0, got {drive_scale}")
+            raise InputError(f"drive_scale must be a finite number other than 0, got {drive_scale}")
 
         native = _choose_loop(loop, ctrl, plant)
         for fmu, values in ((ctrl, controller_parameters or {}), (plant, plant_parameters or {})):
@@ -460,7 +256,7 @@ def cosimulate(
                 fmu.instance.enterInitializationMode()
             else:
                 fmu.instance.enterInitializationMode(startTime=start_time, stopTime=stop_time)
-            _set_parameters(fmu, values)
+            set_start_values(fmu, values)
             fmu.instance.exitInitializationMode()
 
         plant_out = list(dict.fromkeys([*p2c, *record_plant]))
@@ -536,10 +332,8 @@ def cosimulate(
 LOOPS = ("auto", "python", "native")
 
 
-def _choose_loop(loop: str, ctrl: _Fmu, plant: _Fmu) -> bool:
+def _choose_loop(loop: str, ctrl: LoadedFmu, plant: LoadedFmu) -> bool:
     """Whether the loop runs natively (``loop`` is one of :data:`LOOPS`)."""
-    from mtn_fmu.native_loop import LoopUnavailableError, unavailable_reason
-
     if loop == "python":
         return False
     python = [f.path.name for f in (ctrl, plant) if f.python]
@@ -556,7 +350,7 @@ def _choose_loop(loop: str, ctrl: _Fmu, plant: _Fmu) -> bool:
     return reason is None
 
 
-class _StepRefusedError(RuntimeError):
+class _StepRefusedError(RunError):
     """An FMU call of the loop returned a status worse than warning at point ``k``;
     ``call`` is FMPy's exception for it."""
 
@@ -605,7 +399,7 @@ def _raw(instance: Any, name: str, prototype: Any) -> Callable[..., int]:
     return prototype(ctypes.cast(getattr(instance.dll, name), ctypes.c_void_p).value)
 
 
-def _calls(fmu: _Fmu) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int]]:
+def _calls(fmu: LoadedFmu) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int]]:
     """``(get, set, do_step)`` of the loop with FMI 2.0's arguments, for either version."""
     inst = fmu.instance
     if fmu.version == 2:
@@ -635,7 +429,7 @@ def _calls(fmu: _Fmu) -> tuple[Callable[..., int], Callable[..., int], Callable[
     return get, set_, do_step
 
 
-def _function_name(fmu: _Fmu, call: str) -> str:
+def _function_name(fmu: LoadedFmu, call: str) -> str:
     """``fmi2GetReal`` or ``fmi3GetFloat64`` etc. for ``call`` in get, set, doStep."""
     if call == "doStep":
         return f"fmi{fmu.version}DoStep"
@@ -644,8 +438,6 @@ def _function_name(fmu: _Fmu, call: str) -> str:
 
 
 def _refused(status: int, role: str, function: str, k: int) -> _StepRefusedError:
-    from fmpy.fmi1 import FMICallException
-
     if status == _TERMINATE:
         call: Exception = RuntimeError(f"{function} asked to terminate the simulation")
     else:
@@ -690,16 +482,16 @@ def _measurement(
     """``None`` for the plain loop (the fed-back outputs as they are), else a
     :class:`_Measured` with the noise sampled at every point."""
     if isinstance(delay, bool) or not (isinstance(delay, int) and delay >= 0):
-        raise ValueError(f"measurement_delay must be an integer >= 0, got {delay!r}")
+        raise InputError(f"measurement_delay must be an integer >= 0, got {delay!r}")
     if not (math.isfinite(quantization) and quantization >= 0):
-        raise ValueError(f"quantization must be a finite step >= 0, got {quantization!r}")
+        raise InputError(f"quantization must be a finite step >= 0, got {quantization!r}")
     samples: NDArray[np.float64] | None = None
     if callable(noise):
         samples = np.array([float(noise(k, float(t))) for k, t in enumerate(times)])
     elif noise is not None:
         samples = np.asarray(noise, dtype=float)
         if samples.shape != (steps + 1,):
-            raise ValueError(
+            raise InputError(
                 f"measurement_noise needs one value per point ({steps + 1}), got {samples.shape}"
             )
     if samples is None and delay == 0 and quantization == 0:
@@ -718,8 +510,8 @@ def _loop(
     ports: tuple[_RealPort, _RealPort, _RealPort, _RealPort],
     drive: Sequence[int],
     drive_scale: float,
-    ctrl_fmu: _Fmu,
-    plant_fmu: _Fmu,
+    ctrl_fmu: LoadedFmu,
+    plant_fmu: LoadedFmu,
 ) -> int:
     """The Gauss-Seidel loop over the points ``0 .. steps``; returns the last point.
 
@@ -805,13 +597,11 @@ def _native_loop(
     ports: tuple[_RealPort, _RealPort, _RealPort, _RealPort],
     drive: Sequence[int],
     drive_scale: float,
-    ctrl_fmu: _Fmu,
-    plant_fmu: _Fmu,
+    ctrl_fmu: LoadedFmu,
+    plant_fmu: LoadedFmu,
 ) -> int:
-    """:func:`_loop` in C (:class:`mtn_fmu.native_loop.NativeLoop`): the same calls, the
+    """:func:`_loop` in C (:class:`mtn_fmu.cosim.native_loop.NativeLoop`): the same calls, the
     same numbers, the same errors."""
-    from mtn_fmu.native_loop import CALLS, STOP_QUANTIZE, STOP_TERMINATE, NativeLoop
-
     loop = NativeLoop(
         ctrl_fmu.instance,
         plant_fmu.instance,
@@ -836,7 +626,7 @@ def _native_loop(
         return steps
     if stop.kind == STOP_QUANTIZE:
         round(stop.value)  # raises what the Python loop's sensor raises (non-finite)
-        raise RuntimeError(f"the native loop could not quantise {stop.value}")
+        raise RunError(f"the native loop could not quantise {stop.value}")
     role, fmi2, fmi3 = CALLS[stop.call]
     fmu = plant_fmu if role == "plant" else ctrl_fmu
     status = _TERMINATE if stop.kind == STOP_TERMINATE else stop.status

@@ -12,7 +12,7 @@ binding). OSP libcosim's SSP loader takes that (it needs a ``startElement`` on e
 connection). Otherwise the system has an input connector ``y_ref`` for the tool to drive
 and an output, the plant output, which FMPy takes and libcosim's loader does not.
 
-FMPy's :func:`fmpy.ssp.simulation.simulate_ssp` and libcosim (:func:`mtn_fmu.libcosim.
+FMPy's :func:`fmpy.ssp.simulation.simulate_ssp` and libcosim (:func:`mtn_fmu.cosim.libcosim.
 simulate_ssp_libcosim`) both step all components in parallel (Jacobi) and so add one
 sample of delay around the loop, unlike :func:`mtn_fmu.cosim.cosimulate`; FMPy does not
 apply parameter bindings: pass them as its ``parameter_set`` argument
@@ -29,6 +29,10 @@ from typing import Any
 from xml.dom import minidom
 from xml.etree.ElementTree import Element, SubElement, register_namespace, tostring
 
+from fmpy import read_model_description
+from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
+
+from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import ParameterValue
 
 __all__ = ["fmpy_parameter_set", "write_ssp"]
@@ -53,8 +57,6 @@ def _connector(parent: Element, name: str, kind: str) -> None:
 
 
 def _variable_types(fmu: Path) -> dict[str, str]:
-    from fmpy import read_model_description
-
     return {v.name: v.type for v in read_model_description(str(fmu)).modelVariables}
 
 
@@ -71,12 +73,12 @@ def _parameter_bindings(
     for key, value in values.items():
         kind = types.get(key)
         if kind is None:
-            raise ValueError(f"{name} has no variable {key!r} to bind")
+            raise InputError(f"{name} has no variable {key!r} to bind")
         p = SubElement(params, _q(SSV, "Parameter"), {"name": key})
         if kind == "Real":
             x = float(value)
             if not math.isfinite(x):
-                raise ValueError(f"parameter {key} must be finite in an SSP file, got {value}")
+                raise InputError(f"parameter {key} must be finite in an SSP file, got {value}")
             SubElement(p, _q(SSV, "Real"), {"value": repr(x)})
         elif kind == "Boolean":
             SubElement(p, _q(SSV, "Boolean"), {"value": str(bool(value)).lower()})
@@ -112,10 +114,10 @@ def write_ssp(
     if closed:
         x = float(reference_value)  # type: ignore[arg-type]
         if not math.isfinite(x):
-            raise ValueError(f"reference_value must be finite, got {reference_value!r}")
+            raise InputError(f"reference_value must be finite, got {reference_value!r}")
         controller_parameters = {reference_input: x, **(controller_parameters or {})}
     if step_size is not None and not (math.isfinite(step_size) and step_size > 0):
-        raise ValueError(f"step_size must be a finite number > 0, got {step_size!r}")
+        raise InputError(f"step_size must be a finite number > 0, got {step_size!r}")
     controller_fmu, plant_fmu = Path(controller_fmu), Path(plant_fmu)
     for f in (controller_fmu, plant_fmu):
         if not f.is_file():
@@ -205,15 +207,13 @@ def fmpy_parameter_set(path: str | Path) -> Any:
     ValueError
         A String binding: FMPy's SSP master cannot set String variables.
     """
-    from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
-
     parameters = []
     for element in read_ssd(str(path)).system.elements:
         for binding in element.parameterBindings:
             for pset in binding.parameterValues:
                 for p in pset.parameters:
                     if p.type not in ("Real", "Integer", "Boolean"):
-                        raise ValueError(
+                        raise InputError(
                             f"FMPy's SSP master cannot set {element.name}.{p.name} ({p.type})"
                         )
                     value = float(p.value) if p.type == "Real" else p.value

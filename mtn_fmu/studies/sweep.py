@@ -28,6 +28,7 @@ import hashlib
 import itertools
 import json
 import math
+import multiprocessing
 import os
 import platform
 import shutil
@@ -35,13 +36,21 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from fmpy import read_model_description
+from threadpoolctl import threadpool_limits
+from tqdm import tqdm
 
-from mtn_fmu.scenario import (
+from mtn_fmu.cosim import CosimulationError
+from mtn_fmu.errors import InputError
+from mtn_fmu.plotting import subplots
+from mtn_fmu.studies.scenario import (
     METRICS,
     FmuBuilder,
     NoiseSpec,
@@ -73,7 +82,7 @@ OK, FAILED = "ok", "failed"
 START_METHOD: str | None = None
 
 
-class SweepError(ValueError):
+class SweepError(InputError):
     """The sweep cannot start: no ``[sweep]`` table, or the output holds another sweep."""
 
 
@@ -86,7 +95,7 @@ class SweepRun:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.index, int) and self.index >= 0):
-            raise ValueError(f"index must be an integer >= 0, got {self.index!r}")
+            raise InputError(f"index must be an integer >= 0, got {self.index!r}")
         object.__setattr__(self, "values", tuple((str(k), v) for k, v in self.values))
 
     def describe(self) -> str:
@@ -117,7 +126,7 @@ class RunOutcome:
 
     def __post_init__(self) -> None:
         if self.status not in (OK, FAILED):
-            raise ValueError(f"status must be ok or failed, got {self.status!r}")
+            raise InputError(f"status must be ok or failed, got {self.status!r}")
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), allow_nan=True)
@@ -180,7 +189,6 @@ def nominal_values(
         A swept variable is not a parameter of its FMU, or ``relative``/``uniform`` is
         asked of a variable that is not a Real.
     """
-    from fmpy import read_model_description
 
     spec = scenario.sweep
     if spec is None:
@@ -286,7 +294,6 @@ def execute_run(task: RunTask) -> RunOutcome:
     An error of the run itself (the co-simulation stopped, an FMU refused a value) is a
     ``failed`` outcome, not an exception.
     """
-    from mtn_fmu.cosim import CosimulationError
 
     t0 = time.perf_counter()
     worker = f"{platform.node()}:{os.getpid()}"
@@ -368,7 +375,6 @@ def _init_worker() -> None:
     NumPy's and SciPy's OpenBLAS otherwise keep a pool of threads per process that compete
     with the other worker (measured: 5-10 % more runs per minute with 2 workers).
     """
-    from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=1)
 
@@ -382,9 +388,6 @@ def _run_local(tasks: Sequence[RunTask], workers: int, sink: Sink) -> None:
     A worker that dies (a crash in an FMU's binary) breaks the pool: the runs then in
     flight are retried one by one in a pool of their own, so only the culprit fails.
     """
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
 
     ctx = multiprocessing.get_context(START_METHOD)
 
@@ -646,10 +649,6 @@ def _plots(
     out: Path, scenario: Scenario, rows: Sequence[Mapping[str, Any]], names: Sequence[str]
 ) -> list[Path]:
     """``metrics.png``, ``worst.png``, ``parameters.png`` (matplotlib, Agg backend)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     ok = [r for r in rows if r["status"] == OK]
     if not ok:
@@ -658,7 +657,7 @@ def _plots(
     bounds = {t.metric: t for t in scenario.thresholds}
     paths = []
 
-    fig, axes = plt.subplots(1, len(shown), figsize=(3.2 * len(shown), 3))
+    fig, axes = subplots(1, len(shown), figsize=(3.2 * len(shown), 3))
     for ax, m in zip(np.atleast_1d(axes), shown, strict=True):
         values = [r[m] for r in ok if math.isfinite(r[m])]
         ax.hist(values, bins=min(30, max(5, len(values) // 3)), color="tab:blue", alpha=0.8)
@@ -673,10 +672,9 @@ def _plots(
     fig.tight_layout()
     paths.append(out / "metrics.png")
     fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
 
     worst = [r for r in _worst(rows, 12) if r["status"] == OK and math.isfinite(r["RMSE"])]
-    fig, ax = plt.subplots(figsize=(8, 0.45 * len(worst) + 1.2))
+    fig, ax = subplots(figsize=(8, 0.45 * len(worst) + 1.2))
     labels = [f"run {r['run']}" for r in worst]  # the parameters: summary.md
     ax.barh(range(len(worst)), [r["RMSE"] for r in worst], color="tab:orange")
     ax.set_yticks(range(len(worst)), labels, fontsize=7)
@@ -688,11 +686,10 @@ def _plots(
     fig.tight_layout()
     paths.append(out / "worst.png")
     fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
 
     numeric = [n for n in names if all(isinstance(r[n], int | float) for r in ok)]
     if numeric:
-        fig, axes = plt.subplots(1, len(numeric), figsize=(3.2 * len(numeric), 3), sharey=True)
+        fig, axes = subplots(1, len(numeric), figsize=(3.2 * len(numeric), 3), sharey=True)
         for ax, n in zip(np.atleast_1d(axes), numeric, strict=True):
             ax.scatter([r[n] for r in ok], [r["RMSE"] for r in ok], s=10)
             ax.set_xlabel(n)
@@ -701,7 +698,6 @@ def _plots(
         fig.tight_layout()
         paths.append(out / "parameters.png")
         fig.savefig(paths[-1], dpi=100)
-        plt.close(fig)
     return paths
 
 
@@ -725,7 +721,7 @@ def run_sweep(
     Parameters
     ----------
     scenario : Scenario
-        With a ``[sweep]`` table (:func:`mtn_fmu.scenario.load_scenario`).
+        With a ``[sweep]`` table (:func:`mtn_fmu.studies.scenario.load_scenario`).
     output_dir : path, optional
         Results and the resume journal; default ``out/sweep/<scenario name>``. Holding the
         results of the same sweep, it is resumed; of another one, :class:`SweepError`.
@@ -751,10 +747,9 @@ def run_sweep(
 
     Raises
     ------
-    SweepError, mtn_fmu.scenario.ScenarioError
+    SweepError, mtn_fmu.studies.scenario.ScenarioError
         Unusable input: no ``[sweep]``, an unknown swept variable, another sweep's output.
     """
-    from tqdm import tqdm
 
     if scenario.sweep is None:
         raise SweepError(f"{scenario.path or scenario.name}: the scenario has no [sweep] table")

@@ -1,0 +1,291 @@
+"""One FMU loader for every tool: read and check the model description, extract what this
+platform needs, instantiate (FMI 2.0 or 3.0 co-simulation) with the FMU's messages in a log,
+and set start values by the variables' declared types.
+
+The runner (:func:`mtn_fmu.cosim.cosimulate`), the tuner, the margins study and the paper
+study load FMUs through this module; FMPy's ``fmi2``/``fmi3`` bindings do the FMI calls.
+"""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fmpy import extract, platform, platform_tuple, read_model_description
+from fmpy.fmi1 import calloc, free
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.fmi3 import FMU3Slave
+
+from mtn_fmu.errors import InputError
+from mtn_fmu.parameters import ParameterValue
+
+__all__ = [
+    "ALWAYS_LOGGED",
+    "ExtractedFmu",
+    "FmuLoadError",
+    "LoadedFmu",
+    "extract_fmu",
+    "load_fmu",
+    "require_variables",
+    "set_start_values",
+]
+
+
+class FmuLoadError(InputError):
+    """A file is missing, is not an FMU, or lacks what the co-simulation needs."""
+
+
+
+@dataclass(frozen=True)
+class ExtractedFmu:
+    """A checked FMU file, extracted: instantiate it once or many times, then :meth:`remove`
+    the extracted files."""
+
+    path: Path
+    description: Any
+    unzipped: Path
+    python: bool  # PythonFMU's runtime
+
+    @property
+    def version(self) -> int:
+        """The FMI version, 2 or 3."""
+        return 2 if self.description.fmiVersion == "2.0" else 3
+
+    @property
+    def refs(self) -> dict[str, tuple[int, str]]:
+        """name -> (valueReference, type) of every variable."""
+        return {v.name: (v.valueReference, v.type) for v in self.description.modelVariables}
+
+    def instantiate(self, name: str, log: list[str]) -> Any:
+        """A new FMPy slave (``FMU2Slave`` or ``FMU3Slave``), instantiated with logging on,
+        its messages appended to ``log``."""
+        return _instantiate(self.description, self.unzipped, name, log)
+
+    def remove(self) -> None:
+        """Delete the extracted files."""
+        shutil.rmtree(self.unzipped, ignore_errors=True)
+
+
+def extract_fmu(path: str | Path) -> ExtractedFmu:
+    """Check that ``path`` is an FMI 2.0 or 3.0 co-simulation FMU and extract it.
+
+    Raises
+    ------
+    FmuLoadError
+        The file is missing, not an FMU, of another FMI version or kind, or a Python FMU
+        without the resource file its runtime needs.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FmuLoadError(f"FMU not found: {path}")
+    try:
+        md = read_model_description(str(path), validate=True)
+    except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:
+        raise FmuLoadError(f"{path} is not a valid FMU: {exc}") from exc
+    if md.fmiVersion not in ("2.0", "3.0"):
+        raise FmuLoadError(
+            f"{path} is an FMI {md.fmiVersion} FMU; co-simulation needs FMI 2.0 or 3.0"
+        )
+    if md.coSimulation is None:
+        raise FmuLoadError(
+            f"{path} is not an FMI {md.fmiVersion} co-simulation FMU (model exchange only)"
+        )
+    unzipped = Path(extract(str(path), include=_needed))
+    # PythonFMU's runtime dereferences resources/slavemodule.txt without checking it:
+    # a PythonFMU FMU without it would crash the host process, so check first
+    python = _is_pythonfmu(unzipped, md)
+    if python and not (unzipped / "resources" / "slavemodule.txt").is_file():
+        shutil.rmtree(unzipped, ignore_errors=True)
+        raise FmuLoadError(f"{path} is a Python FMU without resources/slavemodule.txt")
+    return ExtractedFmu(path, md, unzipped, python)
+
+
+@dataclass(frozen=True)
+class LoadedFmu:
+    """One loaded FMU: its description, its instance and fast access to its variables."""
+
+    path: Path
+    description: Any
+    instance: Any
+    refs: dict[str, tuple[int, str]]  # name -> (valueReference, type)
+    unzipped: Path
+    python: bool = False  # PythonFMU's runtime
+
+    @property
+    def version(self) -> int:
+        """The FMI version, 2 or 3."""
+        return 2 if self.description.fmiVersion == "2.0" else 3
+
+
+def _needed(name: str) -> bool:
+    """Whether an FMU's file is extracted: not its sources or documentation, nor the
+    binaries of other platforms (the largest part of the native FMUs)."""
+    top, _, rest = name.partition("/")
+    if top in ("sources", "documentation"):
+        return False
+    if top == "binaries":
+        return rest.partition("/")[0] in (platform, platform_tuple)
+    return True
+
+
+def _is_pythonfmu(unzipped: Path, md: Any) -> bool:
+    """Whether the FMU's binary is PythonFMU's runtime (it names its resource file)."""
+    binaries = unzipped / "binaries"
+    ident = md.coSimulation.modelIdentifier
+    for lib in binaries.glob(f"*/{ident}.*") if binaries.is_dir() else ():
+        if b"slavemodule.txt" in lib.read_bytes():
+            return True
+    return False
+
+
+
+def load_fmu(path: str | Path, name: str, log: list[str], debug: bool = False) -> LoadedFmu:
+    """Extract and instantiate the FMU at ``path`` as instance ``name``.
+
+    Errors and warnings always reach ``log`` (the categories of :data:`ALWAYS_LOGGED` that the
+    FMU declares); with ``debug`` every category does.
+    """
+    extracted = extract_fmu(path)
+    try:
+        fmu = extracted.instantiate(name, log)
+    except Exception:
+        extracted.remove()
+        raise
+    md = extracted.description
+    declared = {c.name for c in md.logCategories}
+    quiet = [c for c in ALWAYS_LOGGED if c in declared]
+    if debug or quiet:
+        try:
+            fmu.setDebugLogging(True, [] if debug else quiet)
+        except Exception:  # an FMU may refuse categories; its default logging stays on
+            pass
+    return LoadedFmu(extracted.path, md, fmu, extracted.refs, extracted.unzipped, extracted.python)
+
+
+#: Log categories switched on even without debug logging (the project's FMUs define them).
+ALWAYS_LOGGED = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")
+
+
+_LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
+    if md.fmiVersion == "3.0":
+        return _instantiate3(md, unzipped, name, log)
+    def on_message(component, instance_name, status, category, message):
+        label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
+        log.append(f"[{label}] {instance_name.decode()}: {message.decode(errors='replace')}")
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(on_message)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:
+        fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=str(unzipped),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        fmu.instantiate(callbacks=callbacks, loggingOn=True)
+    except Exception as exc:  # no binary for this platform, or fmi2Instantiate failed
+        raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
+    fmu._mtn_callbacks = callbacks  # keep the ctypes callback alive with the instance
+    return fmu
+
+
+def _instantiate3(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
+    """An FMI 3.0 co-simulation instance (no event mode, no early return); its messages
+    go to ``log`` as the FMI 2.0 ones do (FMI 3.0's logger has no instance name)."""
+    def on_message(environment, status, category, message):
+        label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
+        text = message.decode(errors="replace") if message else ""
+        log.append(f"[{label}] {name}: {text}")
+
+    try:
+        fmu = FMU3Slave(
+            guid=md.guid,
+            unzipDirectory=str(unzipped),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        fmu.instantiate(loggingOn=True, logMessage=on_message)
+    except Exception as exc:  # no binary for this platform, or fmi3Instantiate failed
+        raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
+    return fmu
+
+
+def require_variables(fmu: LoadedFmu, names: Sequence[str], role: str) -> None:
+    """Raise :class:`FmuLoadError` naming the ``role`` and the FMU's variables of that kind
+    unless every one of ``names`` is a variable of ``fmu``."""
+    missing = [n for n in names if n not in fmu.refs]
+    if missing:
+        causality = {v.name: v.causality for v in fmu.description.modelVariables}
+        wanted = ("parameter",) if "parameter" in role else ("input", "output")
+        listed = [n for n in fmu.refs if causality.get(n) in wanted]
+        kind = "parameters" if "parameter" in role else "inputs and outputs"
+        raise FmuLoadError(
+            f"{fmu.path.name} has no variable {', '.join(map(repr, missing))} ({role}); "
+            f"its {kind} are: {', '.join(listed) or 'none'}"
+        )
+
+
+def set_start_values(fmu: LoadedFmu, values: Mapping[str, ParameterValue]) -> None:
+    """Set each of ``values`` through the setter of the variable's declared type (FMI 2.0
+    or 3.0), after checking the value fits the type (an integer-valued float is an integer,
+    only a bool is a Boolean).
+
+    Raises
+    ------
+    FmuLoadError
+        An unknown variable, or a value that is not of its type.
+    """
+    require_variables(fmu, list(values), "parameter override")
+    inst = fmu.instance
+    for name, value in values.items():
+        vr, kind = fmu.refs[name]
+        try:
+            if kind in _FLOAT_TYPES:
+                number = float(value)
+            elif kind in _INTEGER_TYPES:
+                if isinstance(value, float) and not value.is_integer():
+                    raise InputError(value)
+                number = int(value)
+            elif kind == "Boolean" and not isinstance(value, bool):
+                raise InputError(value)
+        except (TypeError, ValueError):
+            raise FmuLoadError(
+                f"{fmu.path.name}: {name} is of type {kind}, {value!r} is not a {kind} value"
+            ) from None
+        if fmu.version == 3 and kind != "Boolean" and kind != "String":
+            setter = "setInt64" if kind == "Enumeration" else f"set{kind}"
+            getattr(inst, setter)([vr], [number])
+        elif kind == "Real":
+            inst.setReal([vr], [number])
+        elif kind in ("Integer", "Enumeration"):
+            inst.setInteger([vr], [number])
+        elif kind == "Boolean":
+            inst.setBoolean([vr], [bool(value)])
+        else:
+            inst.setString([vr], [str(value)])
+
+
+#: FMI 2.0 and 3.0 types set as a float, as an integer.
+_FLOAT_TYPES = ("Real", "Float64", "Float32")
+_INTEGER_TYPES = (
+    "Integer",
+    "Enumeration",
+    *(f"{u}Int{bits}" for u in ("", "U") for bits in (8, 16, 32, 64)),
+)
+
+
