@@ -1,5 +1,10 @@
 """The adaptive MTN output-feedback tracking controller of Sun et al. (2023).
 
+Longer than 700 lines because one sample of the law is one class on purpose: the
+per-sample path below reads top to bottom in the paper's equation order, with its state
+save/restore and its divergence checks beside it; split, one sample's arithmetic would
+be spread over several files.
+
 One sample of :meth:`MTNController.step` runs, in this order, for the sample time
 ``t_k = k h``:
 

@@ -1,7 +1,7 @@
 """Checks of numbers given by a caller, written once for every record of the project.
 
 Each check raises the error class the caller names (a subclass of
-:class:`~mtn_fmu.errors.InputError` built as ``error(name, message)``), so a parameter record,
+:class:`~mtn_fmu.errors.InputError` built as ``error(name, problem)``), so a parameter record,
 a scenario file and the tuner report a bad value each in their own terms with the same rules:
 a number is an ``int`` or ``float`` (NumPy's included), never a ``bool``.
 """
@@ -23,12 +23,14 @@ __all__ = [
     "require_number",
 ]
 
-#: Builds the exception for a bad value from its name and the complete message.
+#: Builds the exception for a bad value from its name and what is wrong with it
+#: (``"must be a finite number > 0, got -1"``); :class:`~mtn_fmu.errors.InputError` by default
+#: (the message ``"<name> <problem>"``), a scenario's error names the key its own way.
 ErrorFactory = Callable[[str, str], Exception]
 
 
-def _input_error(name: str, message: str) -> Exception:
-    return InputError(message)
+def _input_error(name: str, problem: str) -> Exception:
+    return InputError(f"{name} {problem}")
 
 
 def is_number(value: object) -> bool:
@@ -39,9 +41,9 @@ def is_number(value: object) -> bool:
 def require(
     ok: bool, name: str, problem: str, value: object, error: ErrorFactory = _input_error
 ) -> None:
-    """Raise ``error(name, "<name> <problem>, got <value>")`` unless ``ok``."""
+    """Raise ``error(name, "<problem>, got <value>")`` unless ``ok``."""
     if not ok:
-        raise error(name, f"{name} {problem}, got {value!r}")
+        raise error(name, f"{problem}, got {value!r}")
 
 
 def require_number(

@@ -386,7 +386,7 @@ def _loaded_loop_library() -> str:
 
 
 def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_path, monkeypatch):
-    import mtn_fmu.cosim.native_loop as native_loop
+    import mtn_fmu.cosim.runner as runner
 
     c2, p2, p3 = fmus[("c", 2)], fmus[("p", 2)], fmus[("p", 3)]
     table = _sweep_table(c2, p2, tmp_path / "native", workers=1)
@@ -417,7 +417,7 @@ def test_sweep_native_loop_python_loop_fmi3_plant_and_dask_workers(fmus, tmp_pat
     for worker, path in loaded.items():
         assert Path(path).parent == cache, (worker, path)
     # the Python loop (the native one made unavailable in this process): the same table
-    monkeypatch.setattr(native_loop, "unavailable_reason", lambda: "switched off")
+    monkeypatch.setattr(runner, "unavailable_reason", lambda: "switched off")
     assert cosimulate(c2, p2, StepReference(1.0), 0.001).loop == "python"
     assert _sweep_table(c2, p2, tmp_path / "python", workers=1) == table
 

@@ -17,7 +17,7 @@ import pytest
 from mtn_fmu import StepReference
 from mtn_fmu.cli import main
 from mtn_fmu.cosim import cosimulate
-from mtn_fmu.studies import sweep as sweep_module
+from mtn_fmu.studies import runs as runs_module
 from mtn_fmu.studies.scenario import ScenarioError, load_scenario
 from mtn_fmu.studies.sweep import SweepError, apply_run, expand_runs, run_sweep
 
@@ -174,7 +174,7 @@ def test_interrupted_sweep_resumes_to_the_same_table(study, serial_table, tmp_pa
     assert "0 run(s) now" in capsys.readouterr().out
 
 
-_REAL_EXECUTE = sweep_module.execute_run
+_REAL_EXECUTE = runs_module.execute_run
 
 
 def _crash_on_run_2(task):
@@ -190,7 +190,7 @@ def test_dead_worker_fails_only_its_run(tmp_path, monkeypatch):
         f'extends = "{CI_STEP.as_posix()}"\n[run]\nstop_time = 0.01\n'
         '[sweep]\nkind = "grid"\n[sweep.parameters]\n"plant.m" = [36.0, 37.0, 38.0, 39.0, 40.0]\n'
     )
-    monkeypatch.setattr(sweep_module, "execute_run", _crash_on_run_2)
+    monkeypatch.setattr(runs_module, "execute_run", _crash_on_run_2)
     result = run_sweep(load_scenario(path), tmp_path / "o", workers=2, progress=False)
     assert [r["status"] for r in result.rows] == ["ok", "ok", "failed", "ok", "ok"]
     assert result.rows[2]["message"] == "the worker process died during this run"

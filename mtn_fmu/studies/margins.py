@@ -28,14 +28,13 @@ and ``margins.png``.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 import os
 import re
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,12 +43,25 @@ from fmpy import read_model_description
 from tqdm import tqdm
 
 from mtn_fmu.errors import InputError
-from mtn_fmu.paper import SCENARIOS
 from mtn_fmu.paper import Scenario as StudyScenario
 from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.parameters import ParameterValue
-from mtn_fmu.plotting import subplots
 from mtn_fmu.reference import SineReference, StepReference
+from mtn_fmu.studies.margins_records import (
+    GROUPS,
+    MarginCase,
+    MarginRow,
+    MarginSpec,
+    MarginsResult,
+    MarginTargets,
+)
+from mtn_fmu.studies.margins_report import (
+    _plot,
+    _rows,
+    _summary,
+    _write_csv,
+)
+from mtn_fmu.studies.runs import RunOutcome, RunTask, SweepRun, execute_run, run_tasks
 from mtn_fmu.studies.scenario import (
     Connections,
     FmuSetup,
@@ -58,7 +70,6 @@ from mtn_fmu.studies.scenario import (
     RunSettings,
     Scenario,
 )
-from mtn_fmu.studies.sweep import RunOutcome, RunTask, SweepRun, execute_run, run_tasks
 
 __all__ = [
     "GROUPS",
@@ -73,224 +84,6 @@ __all__ = [
     "run_margins",
     "tuned_study",
 ]
-
-
-#: The case groups, in the order of the tables.
-GROUPS = ("nominal", "plant", "monte_carlo", "noise", "quantisation", "delay", "u_limit")
-
-
-@dataclass(frozen=True)
-class MarginSpec:
-    """What the study varies. The defaults are the full study of the README.
-
-    Attributes
-    ----------
-    factors : tuple of float
-        Multipliers of each plant constant, one at a time.
-    monte_carlo_runs, spread, seed : int, float, int
-        Variants with every constant uniform within ``nominal (1 +- spread)``, drawn from
-        NumPy's PCG64 generator with ``seed`` (which also seeds the noise).
-    noise_levels : tuple of float
-        Standard deviations of the measurement noise.
-    quantization_bits, travel : int, float
-        The measured output rounded to ``travel / 2**bits``.
-    delays : tuple of int
-        Extra samples of loop delay.
-    u_limit : float
-        ``control.u_min = -u_limit``, ``control.u_max = u_limit``.
-    scenarios : tuple of mtn_fmu.paper.Scenario
-        Reference, horizon and communication step of each scenario.
-    """
-
-    factors: tuple[float, ...] = (0.5, 0.67, 1.5, 2.0)
-    monte_carlo_runs: int = 200
-    spread: float = 0.3
-    seed: int = 0
-    noise_levels: tuple[float, ...] = (1e-6, 1e-5, 1e-4)
-    quantization_bits: int = 16
-    travel: float = 2.0
-    delays: tuple[int, ...] = (1, 2, 3)
-    u_limit: float = 0.5
-    scenarios: tuple[StudyScenario, ...] = field(
-        default_factory=lambda: (SCENARIOS["step"], SCENARIOS["tracking"])
-    )
-    #: the ``u`` limit case as a range ``(u_min, u_max)`` instead of ``+-u_limit`` (a
-    #: tuned plant's: its own input range narrowed)
-    u_range: tuple[float, float] | None = None
-
-    def __post_init__(self) -> None:
-        def need(ok: bool, name: str, rule: str, value: object) -> None:
-            if not ok:
-                raise InputError(f"margins: {name} {rule}, got {value!r}")
-
-        for f in self.factors:
-            need(math.isfinite(f) and f > 0, "factors", "must be finite numbers > 0", self.factors)
-        need(
-            isinstance(self.monte_carlo_runs, int) and self.monte_carlo_runs >= 0,
-            "monte_carlo_runs",
-            "must be an integer >= 0",
-            self.monte_carlo_runs,
-        )
-        need(0 < self.spread < 1, "spread", "must be in (0, 1)", self.spread)
-        for s in self.noise_levels:
-            need(math.isfinite(s) and s > 0, "noise_levels", "must be > 0", self.noise_levels)
-        need(
-            isinstance(self.quantization_bits, int) and 1 <= self.quantization_bits <= 52,
-            "quantization_bits",
-            "must be an integer in 1..52",
-            self.quantization_bits,
-        )
-        need(math.isfinite(self.travel) and self.travel > 0, "travel", "must be > 0", self.travel)
-        for d in self.delays:
-            need(isinstance(d, int) and d >= 1, "delays", "must be integers >= 1", self.delays)
-        need(
-            math.isfinite(self.u_limit) and self.u_limit > 0, "u_limit", "must be > 0", self.u_limit
-        )
-        need(bool(self.scenarios), "scenarios", "must not be empty", self.scenarios)
-
-    @property
-    def u_bound(self) -> float:
-        """The largest ``|u|`` the ``u`` limit case allows."""
-        if self.u_range is not None:
-            return max(abs(self.u_range[0]), abs(self.u_range[1]))
-        return self.u_limit
-
-    @property
-    def quantization(self) -> float:
-        """The quantisation step ``travel / 2**bits``."""
-        return self.travel / 2**self.quantization_bits
-
-    @classmethod
-    def quick(cls) -> MarginSpec:
-        """A short study for tests: two factors, four variants, the middle noise level,
-        the largest delay, horizons of 1 s (step) and 2 s (sine)."""
-        step, sine = SCENARIOS["step"], SCENARIOS["tracking"]
-        return cls(
-            factors=(0.5, 2.0),
-            monte_carlo_runs=4,
-            noise_levels=(1e-5, 1e-4),
-            delays=(3,),
-            scenarios=(
-                dataclasses.replace(step, stop_time=1.0),
-                dataclasses.replace(sine, stop_time=2.0),
-            ),
-        )
-
-
-@dataclass(frozen=True)
-class MarginTargets:
-    """What each run must achieve (the robustness issue's targets), relative to the nominal
-    run of the same scenario where a ratio is asked.
-
-    * every run: no divergence;
-    * nominal, plant, Monte Carlo: ``final_error <= final_error``, ``RMSE <= plant_rmse_ratio``
-      times nominal; the nominal also ``u_ripple <= nominal_ripple``;
-    * noise up to ``moderate_noise``: ``RMSE <= noise_rmse_ratio`` times nominal,
-      ``u_ripple <= noise_ripple``; stronger noise and quantisation:
-      ``mean_error <= mean_error``;
-    * delay and the ``u`` limit: ``final_error <= final_error`` (still tracking); the limit
-      also ``u_peak <= u_limit``.
-    """
-
-    final_error: float = 1e-3
-    plant_rmse_ratio: float = 1.5
-    nominal_ripple: float = 1e-3
-    moderate_noise: float = 1e-5
-    noise_rmse_ratio: float = 1.1
-    noise_ripple: float = 1e-2
-    mean_error: float = 1e-3
-
-    def failures(self, row: MarginRow, nominal: MarginRow | None, u_limit: float) -> list[str]:
-        """The targets ``row`` misses (empty if it meets them all)."""
-        m = row.metrics
-        if row.diverged:
-            at = "" if row.stopped_at is None else f" at {row.stopped_at:.4g} s"
-            return [f"diverged{at}"]
-        out: list[str] = []
-
-        def at_most(name: str, value: float, bound: float) -> None:
-            if not value <= bound:  # NaN fails
-                out.append(f"{name} {value:.3g} > {bound:.3g}")
-
-        base = nominal.metrics["RMSE"] if nominal is not None and not nominal.diverged else math.nan
-        group = row.case.group
-        if group in ("nominal", "plant", "monte_carlo"):
-            at_most("final error", m["final_error"], self.final_error)
-            at_most("RMSE", m["RMSE"], self.plant_rmse_ratio * base)
-            if group == "nominal":
-                at_most("u ripple", m["u_ripple"], self.nominal_ripple)
-        elif group == "noise" and row.case.noise_std <= self.moderate_noise:
-            at_most("RMSE", m["RMSE"], self.noise_rmse_ratio * base)
-            at_most("u ripple", m["u_ripple"], self.noise_ripple)
-        elif group in ("noise", "quantisation"):
-            at_most("mean error", m["mean_error"], self.mean_error)
-        elif group in ("delay", "u_limit"):
-            at_most("final error", m["final_error"], self.final_error)
-            if group == "u_limit":
-                at_most("peak |u|", m["u_peak"], u_limit * (1 + 1e-12))
-        return out
-
-
-@dataclass(frozen=True)
-class MarginCase:
-    """One perturbation of the loop (applied to every scenario of the study)."""
-
-    group: str
-    label: str
-    plant_parameters: tuple[tuple[str, float], ...] = ()
-    controller_parameters: tuple[tuple[str, float], ...] = ()
-    noise_std: float = 0.0
-    noise_seed: int = 0
-    delay: int = 0
-    quantization: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.group not in GROUPS:
-            raise InputError(f"margin case group must be one of {GROUPS}, got {self.group!r}")
-
-
-@dataclass(frozen=True)
-class MarginRow:
-    """The outcome of one case on one scenario."""
-
-    index: int
-    scenario: str
-    case: MarginCase
-    diverged: bool
-    stopped_at: float | None
-    metrics: Mapping[str, float]
-    message: str = ""
-    failures: tuple[str, ...] = ()
-
-    @property
-    def passed(self) -> bool:
-        return not self.failures
-
-
-@dataclass(frozen=True)
-class MarginsResult:
-    """All rows, the tables and where they were written."""
-
-    rows: tuple[MarginRow, ...]
-    summary: str
-    output_dir: Path | None
-    wall_time: float
-    workers: int
-
-    @property
-    def passed(self) -> bool:
-        return all(r.passed for r in self.rows)
-
-    @property
-    def failed(self) -> tuple[MarginRow, ...]:
-        return tuple(r for r in self.rows if not r.passed)
-
-    def headline(self) -> str:
-        bad = len(self.failed)
-        verdict = "every run meets its targets" if not bad else f"{bad} run(s) miss a target"
-        return (
-            f"{len(self.rows)} runs in {self.wall_time:.0f} s ({self.workers} workers): {verdict}"
-        )
 
 
 def _initial_state(name: str) -> bool:
@@ -626,203 +419,3 @@ def _cpu_count() -> int:
     return os.cpu_count() or 1
 
 
-def _rows(
-    tasks: Sequence[Any],
-    cases: Sequence[MarginCase],
-    scenarios: Sequence[str],
-    outcomes: Mapping[int, Any],
-    targets: MarginTargets,
-    u_limit: float,
-) -> list[MarginRow]:
-    raw: list[MarginRow] = []
-    for task in tasks:
-        i = task.run.index
-        o = outcomes[i]
-        case = cases[i // len(scenarios)]
-        metrics = dict(o.metrics)
-        diverged = o.status != "ok" or not all(
-            math.isfinite(metrics.get(k, math.nan)) for k in ("RMSE", "final_error")
-        )
-        raw.append(
-            MarginRow(i, task.scenario.name, case, diverged, o.stopped_at, metrics, o.message)
-        )
-    nominal = {r.scenario: r for r in raw if r.case.group == "nominal"}
-    return [
-        dataclasses.replace(
-            r, failures=tuple(targets.failures(r, nominal.get(r.scenario), u_limit))
-        )
-        for r in raw
-    ]
-
-
-_COLUMNS = ("RMSE", "final_error", "mean_error", "u_ripple", "u_peak")
-
-
-def _write_csv(path: Path, rows: Sequence[MarginRow]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(
-            [
-                "index",
-                "scenario",
-                "group",
-                "case",
-                "diverged",
-                "stopped_at",
-                *_COLUMNS,
-                "passed",
-                "failures",
-                "parameters",
-            ]
-        )
-        for r in rows:
-            params = "; ".join(
-                f"{k}={v!r}" for k, v in (*r.case.plant_parameters, *r.case.controller_parameters)
-            )
-            w.writerow(
-                [
-                    r.index,
-                    r.scenario,
-                    r.case.group,
-                    r.case.label,
-                    int(r.diverged),
-                    "" if r.stopped_at is None else repr(r.stopped_at),
-                    *(repr(float(r.metrics.get(c, math.nan))) for c in _COLUMNS),
-                    int(r.passed),
-                    "; ".join(r.failures),
-                    params,
-                ]
-            )
-
-
-def _fmt(x: float) -> str:
-    if not math.isfinite(x):
-        return "-"
-    return f"{x:.3g}" if abs(x) >= 1e-3 or x == 0 else f"{x:.1e}"
-
-
-def _summary(
-    rows: Sequence[MarginRow], spec: MarginSpec, targets: MarginTargets, title: str
-) -> str:
-    """The summary table (one row per group and scenario, with the case itself for the
-    groups of one case per level) and the failing runs."""
-    lines = [f"# Margins{': ' + title if title else ''}", ""]
-    nominal = {r.scenario: r for r in rows if r.case.group == "nominal"}
-    lines.append(
-        "| scenario | case | runs | diverged | RMSE (worst) | RMSE / nominal | final error (worst) "
-        "| mean error (worst) | u ripple (worst) | peak abs(u) (worst) | meets targets |"
-    )
-    lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
-    for scenario in dict.fromkeys(r.scenario for r in rows):
-        base = nominal.get(scenario)
-        base_rmse = base.metrics["RMSE"] if base is not None and not base.diverged else math.nan
-        for label, group_rows in _groups(rows, scenario):
-            ok = [r for r in group_rows if not r.diverged]
-
-            def worst(key: str, rows_: Sequence[MarginRow] = ok) -> float:
-                values = [float(r.metrics.get(key, math.nan)) for r in rows_]
-                values = [v for v in values if math.isfinite(v)]
-                return max(values) if values else math.nan
-
-            diverged = len(group_rows) - len(ok)
-            passed = sum(r.passed for r in group_rows)
-            lines.append(
-                f"| {scenario} | {label} | {len(group_rows)} | {diverged} | "
-                f"{_fmt(worst('RMSE'))} | {_fmt(worst('RMSE') / base_rmse)} | "
-                f"{_fmt(worst('final_error'))} | {_fmt(worst('mean_error'))} | "
-                f"{_fmt(worst('u_ripple'))} | {_fmt(worst('u_peak'))} | "
-                f"{'yes' if passed == len(group_rows) else f'no ({len(group_rows) - passed})'} |"
-            )
-    failing = [r for r in rows if not r.passed]
-    lines += ["", f"{len(rows)} runs, {len(failing)} missing a target.", ""]
-    if failing:
-        lines += ["| scenario | group | case | what |", "|---|---|---|---|"]
-        for r in failing:
-            lines.append(
-                f"| {r.scenario} | {r.case.group} | {r.case.label} | {'; '.join(r.failures)} |"
-            )
-        lines.append("")
-    t = targets
-    lines.append(
-        "Targets: no divergence; nominal, plant and Monte Carlo: "
-        f"final error <= {t.final_error:g}, "
-        f"RMSE <= {t.plant_rmse_ratio:g} x nominal, nominal u ripple <= {t.nominal_ripple:g}; "
-        f"noise std <= {t.moderate_noise:g}: RMSE <= {t.noise_rmse_ratio:g} x nominal, u ripple "
-        f"<= {t.noise_ripple:g}; stronger noise and quantisation: mean error <= {t.mean_error:g}; "
-        f"delay and u limit: final error <= {t.final_error:g}, peak |u| <= {spec.u_limit:g}. "
-        "Mean error and u ripple over the second half of each run."
-    )
-    return "\n".join(lines) + "\n"
-
-
-def _groups(rows: Sequence[MarginRow], scenario: str) -> list[tuple[str, list[MarginRow]]]:
-    """``(label, rows)`` in table order: one line per group, but one per case for the groups
-    whose cases are levels (noise, quantisation, delay, u limit)."""
-    out: list[tuple[str, list[MarginRow]]] = []
-    mine = [r for r in rows if r.scenario == scenario]
-    for group in GROUPS:
-        group_rows = [r for r in mine if r.case.group == group]
-        if not group_rows:
-            continue
-        if group in ("plant", "monte_carlo"):
-            name = (
-                "each constant x "
-                + ", ".join(dict.fromkeys(r.case.label.split(" x")[1] for r in group_rows))
-                if group == "plant"
-                else f"Monte Carlo, {len(group_rows)} variants"
-            )
-            out.append((name, group_rows))
-        else:
-            out += [(r.case.label, [r]) for r in group_rows]
-    return out
-
-
-def _plot(path: Path, rows: Sequence[MarginRow], targets: MarginTargets, title: str) -> None:
-    """Per scenario: RMSE over nominal and final error of every run, by group."""
-
-    scenarios = list(dict.fromkeys(r.scenario for r in rows))
-    fig, axes = subplots(2, len(scenarios), figsize=(6 * len(scenarios), 6.5), squeeze=False)
-    for j, scenario in enumerate(scenarios):
-        mine = [r for r in rows if r.scenario == scenario]
-        nominal = next((r for r in mine if r.case.group == "nominal"), None)
-        base = nominal.metrics["RMSE"] if nominal is not None and not nominal.diverged else math.nan
-        for i, (key, bound, label) in enumerate(
-            (
-                ("RMSE", targets.plant_rmse_ratio, "RMSE / nominal"),
-                ("final_error", targets.final_error, "final error"),
-            )
-        ):
-            ax = axes[i][j]
-            for g, group in enumerate(GROUPS):
-                pts = [r for r in mine if r.case.group == group]
-                values = [
-                    (float(r.metrics.get(key, math.nan)) / (base if key == "RMSE" else 1.0))
-                    for r in pts
-                    if not r.diverged
-                ]
-                xs = (
-                    g + np.linspace(-0.3, 0.3, len(values))
-                    if len(values) > 1
-                    else [g] * len(values)
-                )
-                ax.scatter(xs, values, s=8)
-                diverged = sum(r.diverged for r in pts)
-                if diverged:
-                    ax.annotate(
-                        f"{diverged} diverged",
-                        (g, 1.0),
-                        xycoords=("data", "axes fraction"),
-                        ha="center",
-                        va="top",
-                        color="red",
-                        fontsize=7,
-                    )
-            ax.axhline(bound, color="k", ls="--", lw=0.8)
-            ax.set_yscale("log")
-            ax.set_xticks(range(len(GROUPS)), GROUPS, rotation=30, fontsize=7)
-            ax.set_ylabel(label)
-            ax.set_title(f"{scenario}" if i == 0 else "")
-            ax.grid(True, alpha=0.3)
-    fig.suptitle(f"Margins{': ' + title if title else ''}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
