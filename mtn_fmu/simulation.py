@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from pathlib import Path
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +22,9 @@ from mtn_fmu.controller import MTNController
 from mtn_fmu.errors import InputError
 from mtn_fmu.metrics import TrackingMetrics, tracking_metrics
 from mtn_fmu.reference import Reference
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["ClosedLoopResult", "Plant", "SignalResult", "simulate_closed_loop"]
 
@@ -69,6 +74,21 @@ class SignalResult:
     def metrics(self) -> TrackingMetrics:
         """RMSE, MAE, MAPE of the output against the raw reference at every point."""
         return tracking_metrics(self.data[self.output_column], self.data[self.reference_column])
+
+    def figure(self, columns: Sequence[str] | None = None) -> Figure:
+        """One panel per signal, the whole run beside its first 2 %
+        (:func:`mtn_fmu.plotting.signals_figure`); matplotlib's global backend and pyplot's
+        state are left alone, so a notebook keeps its own."""
+        # matplotlib is loaded when a figure is drawn, not with the core (start-up time)
+        from mtn_fmu.plotting import signals_figure
+
+        return signals_figure(self.data, self.output_column, self.reference_column, columns)
+
+    def plot(self, path: str | Path, columns: Sequence[str] | None = None) -> Path:
+        """Save :meth:`figure` as an image at ``path`` (its suffix picks the format)."""
+        from mtn_fmu.plotting import save  # see figure()
+
+        return save(self.figure(columns), path)
 
 
 @dataclass(frozen=True)

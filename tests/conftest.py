@@ -30,6 +30,7 @@ LAYER_OF_MODULE = {
     "test_metrics": "core",
     "test_paper_tuning": "core",
     "test_plants": "core",
+    "test_plotting": "core",
     "test_shaping": "core",
     "test_c_plant_fmu": "fmu",
     "test_example_plants": "fmu",

@@ -24,7 +24,8 @@ from fmpy import read_model_description
 from controller_fmu.native.build import select_platforms
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop
 from mtn_fmu.cli import main
-from mtn_fmu.cosim import cosimulate
+from mtn_fmu.cosim import CosimulationError, cosimulate
+from mtn_fmu.errors import InputError, RunError
 from plant_models import HydraulicServo
 
 STOP = "0.05"  # 500 communication steps of the default 1e-4 s
@@ -593,3 +594,49 @@ def test_a_malformed_value_names_its_parameter(built_fmus, tmp_path, capsys):
     args = _cosim_args(*built_fmus, tmp_path, "--set-controller", "filter.order=2.5")
     assert main(args) == 2
     assert "filter.order is of type Integer, 2.5 is not" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("raised", "code"),
+    [
+        (InputError("control.k must be a finite number > 0, got -1"), 2),
+        (FileNotFoundError("no such file: x.toml"), 2),
+        (RunError("the plant refused doStep at t = 0.5"), 1),
+        (CosimulationError("the controller refused a step", None, []), 1),
+    ],
+)
+def test_the_exit_code_says_whose_the_failure_is(monkeypatch, capsys, raised, code):
+    """The user's input (InputError, a missing file): 2; a run that failed (any other
+    MTNError): 1; each with its message on stderr, no traceback."""
+    import mtn_fmu.cli
+
+    def fail(args):
+        raise raised
+
+    monkeypatch.setattr(mtn_fmu.cli, "cmd_validate", fail)
+    assert main(["validate", "x.fmu"]) == code
+    err = capsys.readouterr().err
+    assert err.startswith("mtn-fmu validate: ") and str(raised) in err
+    assert "Traceback" not in err
+
+
+def test_a_bug_surfaces_with_its_traceback(monkeypatch):
+    """Anything that is not an MTNError is a bug: not a usage message with exit 2."""
+    import mtn_fmu.cli
+
+    def fail(args):
+        raise ValueError("an internal value the design rules made")
+
+    monkeypatch.setattr(mtn_fmu.cli, "cmd_validate", fail)
+    with pytest.raises(ValueError, match="internal value"):
+        main(["validate", "x.fmu"])
+    # and through the installed command, the traceback reaches the user, exit 1
+    code = (
+        "import mtn_fmu.cli, sys\n"
+        "def fail(args):\n"
+        "    raise KeyError('bug')\n"
+        "mtn_fmu.cli.cmd_validate = fail\n"
+        "sys.exit(mtn_fmu.cli.main(['validate', 'x.fmu']))\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 1 and "Traceback" in run.stderr and "KeyError: 'bug'" in run.stderr

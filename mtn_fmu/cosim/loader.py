@@ -179,12 +179,17 @@ ALWAYS_LOGGED = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logS
 _LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 
 
+def _log_line(status: int, instance: str, message: bytes | None) -> str:
+    """One FMU message as the log keeps it: ``[ERROR] controller: <text>``."""
+    label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
+    return f"[{label}] {instance}: {message.decode(errors='replace') if message else ''}"
+
+
 def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
     if md.fmiVersion == "3.0":
         return _instantiate3(md, unzipped, name, log)
     def on_message(component, instance_name, status, category, message):
-        label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
-        log.append(f"[{label}] {instance_name.decode()}: {message.decode(errors='replace')}")
+        log.append(_log_line(status, instance_name.decode(errors="replace"), message))
 
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = fmi2CallbackLoggerTYPE(on_message)
@@ -207,10 +212,9 @@ def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
 def _instantiate3(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
     """An FMI 3.0 co-simulation instance (no event mode, no early return); its messages
     go to ``log`` as the FMI 2.0 ones do (FMI 3.0's logger has no instance name)."""
+
     def on_message(environment, status, category, message):
-        label = _LABELS[status] if 0 <= status < len(_LABELS) else str(status)
-        text = message.decode(errors="replace") if message else ""
-        log.append(f"[{label}] {name}: {text}")
+        log.append(_log_line(status, name, message))
 
     try:
         fmu = FMU3Slave(

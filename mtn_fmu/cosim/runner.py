@@ -27,7 +27,6 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 from fmpy.util import write_csv
-from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from controller_fmu.variables import coarse_step_message
@@ -48,7 +47,6 @@ from mtn_fmu.cosim.native_loop import (
 )
 from mtn_fmu.errors import InputError, RunError
 from mtn_fmu.parameters import ParameterValue
-from mtn_fmu.plotting import save, signals_figure
 from mtn_fmu.reference import Reference
 from mtn_fmu.simulation import SignalResult
 
@@ -84,16 +82,6 @@ class CosimulationResult(SignalResult):
         path.parent.mkdir(parents=True, exist_ok=True)
         write_csv(str(path), self.data)
         return path
-
-    def figure(self, columns: Sequence[str] | None = None) -> Figure:
-        """One panel per signal, the whole run beside its first 2 %
-        (:func:`mtn_fmu.plotting.signals_figure`); the global matplotlib backend is left
-        alone."""
-        return signals_figure(self.data, self.output_column, self.reference_column, columns)
-
-    def plot(self, path: str | Path, columns: Sequence[str] | None = None) -> Path:
-        """Save :meth:`figure` as an image at ``path`` (no display needed)."""
-        return save(self.figure(columns), path)
 
 
 class _RealPort:
@@ -284,7 +272,7 @@ def cosimulate(
         )
         k = 0
         try:
-            k = (_native_loop if native else _loop)(
+            run = _LoopRun(
                 steps,
                 h,
                 times,
@@ -298,6 +286,7 @@ def cosimulate(
                 ctrl,
                 plant,
             )
+            k = (_native_loop if native else _loop)(run)
         except _StepRefusedError as exc:
             k = exc.k
             rows = _rows(columns, times, refs, plant_rows, ctrl_rows, plant_out, ctrl_out)
@@ -499,25 +488,34 @@ def _measurement(
     return _Measured(plant_rows, feed, samples, delay, quantization)
 
 
-def _loop(
-    steps: int,
-    h: float,
-    times: NDArray[np.float64],
-    refs: NDArray[np.float64],
-    plant_rows: NDArray[np.float64],
-    ctrl_rows: NDArray[np.float64],
-    measured: _Measured | None,
-    ports: tuple[_RealPort, _RealPort, _RealPort, _RealPort],
-    drive: Sequence[int],
-    drive_scale: float,
-    ctrl_fmu: LoadedFmu,
-    plant_fmu: LoadedFmu,
-) -> int:
+@dataclass(frozen=True)
+class _LoopRun:
+    """What one loop, Python or native, runs over: the points, the result arrays the FMUs
+    write into, the ports and the two FMUs."""
+
+    steps: int
+    h: float
+    times: NDArray[np.float64]
+    refs: NDArray[np.float64]
+    plant_rows: NDArray[np.float64]
+    ctrl_rows: NDArray[np.float64]
+    measured: _Measured | None
+    ports: tuple[_RealPort, _RealPort, _RealPort, _RealPort]
+    drive: Sequence[int]
+    drive_scale: float
+    ctrl: LoadedFmu
+    plant: LoadedFmu
+
+
+def _loop(run: _LoopRun) -> int:
     """The Gauss-Seidel loop over the points ``0 .. steps``; returns the last point.
 
     It calls the FMI functions directly, and the FMUs write their outputs straight into
     the rows of the result arrays: within 1.5 times a bare loop of the six FMI calls
     (``benchmarks/bench_native.py``)."""
+    steps, h, times, refs = run.steps, run.h, run.times, run.refs
+    plant_rows, ctrl_rows, measured, ports = run.plant_rows, run.ctrl_rows, run.measured, run.ports
+    drive, drive_scale, ctrl_fmu, plant_fmu = run.drive, run.drive_scale, run.ctrl, run.plant
     read_plant, write_ctrl, read_ctrl, write_plant = ports
     ctrl, plant = ctrl_fmu.instance, plant_fmu.instance
     get_p, set_p, step_p = _calls(plant_fmu)
@@ -586,22 +584,12 @@ def _loop(
     return steps
 
 
-def _native_loop(
-    steps: int,
-    h: float,
-    times: NDArray[np.float64],
-    refs: NDArray[np.float64],
-    plant_rows: NDArray[np.float64],
-    ctrl_rows: NDArray[np.float64],
-    measured: _Measured | None,
-    ports: tuple[_RealPort, _RealPort, _RealPort, _RealPort],
-    drive: Sequence[int],
-    drive_scale: float,
-    ctrl_fmu: LoadedFmu,
-    plant_fmu: LoadedFmu,
-) -> int:
+def _native_loop(run: _LoopRun) -> int:
     """:func:`_loop` in C (:class:`mtn_fmu.cosim.native_loop.NativeLoop`): the same calls, the
     same numbers, the same errors."""
+    steps, h, times, refs = run.steps, run.h, run.times, run.refs
+    plant_rows, ctrl_rows, measured, ports = run.plant_rows, run.ctrl_rows, run.measured, run.ports
+    drive, drive_scale, ctrl_fmu, plant_fmu = run.drive, run.drive_scale, run.ctrl, run.plant
     loop = NativeLoop(
         ctrl_fmu.instance,
         plant_fmu.instance,
