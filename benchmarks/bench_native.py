@@ -33,13 +33,12 @@ from typing import Any
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
-from fmpy.fmi3 import FMU3Slave
 
 from controller_fmu.build import build_all
 from controller_fmu.native.build import build_native_fmus
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop, tracking_metrics
 from mtn_fmu.cosim import cosimulate
+from mtn_fmu.cosim.loader import initialize, load_fmu
 from plant_models import HydraulicServo
 
 H = 1e-4
@@ -56,23 +55,11 @@ class Stepper:
     """
 
     def __init__(self, path: Path, name: str) -> None:
-        md = read_model_description(str(path))
-        self.version = int(md.fmiVersion[0])
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        kwargs = dict(
-            guid=md.guid,
-            unzipDirectory=extract(str(path)),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        self.slave: Any = (FMU2Slave if self.version == 2 else FMU3Slave)(**kwargs)
-        self.slave.instantiate()
-        if self.version == 2:
-            self.slave.setupExperiment(startTime=0.0)
-            self.slave.enterInitializationMode()
-        else:
-            self.slave.enterInitializationMode(startTime=0.0)
-        self.slave.exitInitializationMode()
+        self.fmu = load_fmu(path, name, log=[])
+        initialize(self.fmu)
+        self.version = self.fmu.version
+        self.vr = {name: vr for name, (vr, _) in self.fmu.refs.items()}
+        self.slave: Any = self.fmu.instance
         raw = ctypes.CDLL(self.slave.dll._name)  # the same library, pointers of our own
         prefix = "fmi2" if self.version == 2 else "fmi3"
         real = "Real" if self.version == 2 else "Float64"
@@ -240,16 +227,9 @@ def container_10s(controller: Path, plant: Path, folder: Path) -> tuple[float, n
     work = folder / "container"
     work.mkdir()
     create_container_fmu(config, work, target)
-    loop_md = read_model_description(str(target))
-    s = FMU3Slave(
-        guid=loop_md.instantiationToken,
-        unzipDirectory=extract(str(target)),
-        modelIdentifier="container_fmu",
-        instanceName="loop",
-    )
-    s.instantiate()
-    s.enterInitializationMode(startTime=0.0)
-    s.exitInitializationMode()
+    loop = load_fmu(target, "loop", log=[])
+    initialize(loop)
+    s = loop.instance
     chunk = 100  # record every 10 ms: 100 native substeps per doStep
     ys = np.empty(STEPS_10S // chunk + 1)
     ys[0] = s.getFloat64([2])[0]

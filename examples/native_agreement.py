@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import dataclasses
+import shutil
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -31,11 +32,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
-from fmpy.fmi3 import FMU3Slave
 
 from mtn_fmu import MTNController, simulate_closed_loop
+from mtn_fmu.cosim.loader import initialize, load_fmu
 from mtn_fmu.paper import SCENARIOS
 from mtn_fmu.presets import preset
 from mtn_fmu.simulation import ClosedLoopResult
@@ -72,24 +71,12 @@ class RawFmu:
     through its C functions with preallocated arguments (FMPy's wrappers check and convert
     every argument of every call: 100 000 steps would take seconds)."""
 
-    def __init__(self, path: Path, unzipped: Path, name: str) -> None:
-        md = read_model_description(str(path))
-        self.version = int(md.fmiVersion[0])
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        cls: Any = FMU2Slave if self.version == 2 else FMU3Slave
-        self.slave = cls(
-            guid=md.guid,
-            unzipDirectory=str(unzipped),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        self.slave.instantiate()
-        if self.version == 2:
-            self.slave.setupExperiment(startTime=0.0)
-            self.slave.enterInitializationMode()
-        else:
-            self.slave.enterInitializationMode(startTime=0.0)
-        self.slave.exitInitializationMode()
+    def __init__(self, path: Path, name: str) -> None:
+        self.fmu = load_fmu(path, name, log=[])
+        initialize(self.fmu)
+        self.version = self.fmu.version
+        self.vr = {name: vr for name, (vr, _) in self.fmu.refs.items()}
+        self.slave: Any = self.fmu.instance
         dll, comp = self.slave.dll, ctypes.c_void_p(self.slave.component)
         prefix, real = ("fmi2", "Real") if self.version == 2 else ("fmi3", "Float64")
         self._comp = comp
@@ -139,6 +126,7 @@ class RawFmu:
     def free(self) -> None:
         self.slave.terminate()
         self.slave.freeInstance()
+        shutil.rmtree(self.fmu.unzipped, ignore_errors=True)
 
 
 def _relative(native: np.ndarray, python: np.ndarray) -> float:
@@ -234,7 +222,7 @@ def build_preset_fmus(folder: Path, preset_name: str = "default") -> dict[tuple[
 
 def _instance(fmus: dict[tuple[str, int], Path], identifier: str, version: int) -> RawFmu:
     path = fmus[(identifier, version)]
-    return RawFmu(path, Path(extract(str(path))), identifier)
+    return RawFmu(path, identifier)
 
 
 def scenario_rows(

@@ -40,7 +40,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 from numpy.typing import NDArray
 
-from mtn_fmu.cosim.loader import FmuLoadError, load_fmu, set_start_values
+from mtn_fmu.cosim.loader import FmuLoadError, initialize, load_fmu
 from mtn_fmu.cosim.runner import CosimulationError, CosimulationResult
 from mtn_fmu.cosim.ssp import OSP
 from mtn_fmu.errors import InputError
@@ -148,10 +148,7 @@ def _check_initialisation(path: Path, name: str, values: Mapping[str, ParameterV
     log: list[str] = []
     fmu = load_fmu(path, name, log)
     try:
-        fmu.instance.setupExperiment(startTime=0.0)
-        fmu.instance.enterInitializationMode()
-        set_start_values(fmu, values)
-        fmu.instance.exitInitializationMode()
+        initialize(fmu, values)
     except FMICallException as exc:
         detail = "; ".join(log) or str(exc)
         raise CosimulationError(f"{path.name} refuses to initialise: {detail}", None, log) from exc

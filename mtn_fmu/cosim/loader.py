@@ -35,6 +35,7 @@ __all__ = [
     "FmuLoadError",
     "LoadedFmu",
     "extract_fmu",
+    "initialize",
     "load_fmu",
     "require_variables",
     "set_start_values",
@@ -227,6 +228,33 @@ def _instantiate3(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
     except Exception as exc:  # no binary for this platform, or fmi3Instantiate failed
         raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
     return fmu
+
+
+def initialize(
+    fmu: LoadedFmu,
+    values: Mapping[str, ParameterValue] | None = None,
+    start_time: float = 0.0,
+    stop_time: float | None = None,
+) -> None:
+    """Initialise an instance: set up the experiment (FMI 2.0), enter initialisation
+    mode, set ``values`` by type (:func:`set_start_values`), exit initialisation mode.
+
+    Raises
+    ------
+    FmuLoadError
+        An unknown variable or a value of the wrong type (the FMU is left in
+        initialisation mode; free it).
+    fmpy.fmi1.FMICallException
+        The FMU refused a call (its message is in the instance's log).
+    """
+    inst = fmu.instance
+    if fmu.version == 2:
+        inst.setupExperiment(startTime=start_time, stopTime=stop_time)
+        inst.enterInitializationMode()
+    else:
+        inst.enterInitializationMode(startTime=start_time, stopTime=stop_time)
+    set_start_values(fmu, values or {})
+    inst.exitInitializationMode()
 
 
 def require_variables(fmu: LoadedFmu, names: Sequence[str], role: str) -> None:

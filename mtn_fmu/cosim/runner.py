@@ -33,9 +33,9 @@ from controller_fmu.variables import coarse_step_message
 from mtn_fmu.cosim.loader import (
     FmuLoadError,
     LoadedFmu,
+    initialize,
     load_fmu,
     require_variables,
-    set_start_values,
 )
 from mtn_fmu.cosim.native_loop import (
     CALLS,
@@ -238,14 +238,8 @@ def cosimulate(
             raise InputError(f"drive_scale must be a finite number other than 0, got {drive_scale}")
 
         native = _choose_loop(loop, ctrl, plant)
-        for fmu, values in ((ctrl, controller_parameters or {}), (plant, plant_parameters or {})):
-            if fmu.version == 2:
-                fmu.instance.setupExperiment(startTime=start_time, stopTime=stop_time)
-                fmu.instance.enterInitializationMode()
-            else:
-                fmu.instance.enterInitializationMode(startTime=start_time, stopTime=stop_time)
-            set_start_values(fmu, values)
-            fmu.instance.exitInitializationMode()
+        for fmu, values in ((ctrl, controller_parameters), (plant, plant_parameters)):
+            initialize(fmu, values, start_time, stop_time)
 
         plant_out = list(dict.fromkeys([*p2c, *record_plant]))
         ctrl_in = [*p2c.values(), reference_input]
