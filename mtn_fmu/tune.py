@@ -964,32 +964,68 @@ def _prior(findings: Findings, y_step: float) -> tuple[float, ...]:
 
 
 def plant_time_scale(findings: Findings, omega: float) -> float:
-    """The frequency the user's references move at [rad/s]: that of the slowest identified
-    pole (not at the origin), or :data:`LOOP_SHARE` of the loop bandwidth ``omega``, the
-    lower."""
+    """The frequency the user's references move at [rad/s] (issue 18): that of the slowest
+    identified pole (not at the origin), or :data:`LOOP_SHARE` of the loop bandwidth
+    ``omega``, the lower."""
     slow = [abs(p) for p in findings.poles if abs(p) > 1e-6 * omega]
     return min([LOOP_SHARE * omega, *slow])
 
 
-#: The check's sine is at most this fraction of the loop bandwidth. The issue asks for a
-#: third; measured on the hydraulic plant (native FMUs, the shaping's lead on; its slowest
-#: pole is the integrator's, so the loop sets the sine): the tracking error of a sine of
-#: 0.4 y_step after its transient is 26 % of its amplitude at w_c/3 (the sine slowed to
-#: 39.6 rad/s by the input room), 17 % at w_c/6, 3.7 % at w_c/12: the loop's own lag. A
-#: twelfth keeps the 10 % target on plants whose poles are all faster than the loop.
-LOOP_SHARE = 1.0 / 12.0
+#: The check's sine is at most this fraction of the loop bandwidth (issue 18: a third).
+LOOP_SHARE = 1.0 / 3.0
 
 
 #: The terms of the prefilter's lag the shaped reference makes up for (``reference.lead``):
 #: a sine at the plant's time scale then lags by ``O((omega / w)^3)``.
 SHAPING_LEAD = 2
 
-#: The prefilter is at least this many times ``n + 1`` the sine's frequency.
-SHAPED_RATIO = 40.0
+
+def prefilter_errors(n: int, h: float, omega: float, sine: float, w: float) -> tuple[float, float]:
+    """The two errors the prefilter ``w^m/(s + w)^m`` (``m = n + 1``, the lead
+    :data:`SHAPING_LEAD`) makes on a sine at ``sine`` rad/s tracked by the loop at ``omega``
+    at the sample time ``h``, each a fraction of the sine's amplitude:
+
+    * its **lag**: with the lead the first terms of ``(1 + s/w)^m`` are made up for, the
+      next one is left, ``C(m, 3) (sine / w)^3``;
+    * the **sampling bias of its top derivative**: the prefilter is fed a staircase (its
+      input is held over the sample), and its top state ``x_d^(n)`` answers the staircase's
+      sawtooth about the smooth reference with a ripple of ``w^m/s`` times it, in the same
+      phase at every sample: ``x_d^(n)`` at the sample times is off its mean over the sample
+      by ``w^m h^2 x_d' / 12``. The control law's feed-forward ``x_d^(n) / B_n`` passes it to
+      ``u``, and the error loop (``nu`` decaying at ``k sigma_(n+1)/sigma_n = 4/3 omega``,
+      ``e`` at ``omega``, ``n - 1`` times) leaves ``w^m h^2 sine / (16 omega^n)`` of it.
+
+    Measured on the hydraulic plant (native FMUs, the sine at 39.6 rad/s, ``omega`` = 150,
+    ``h`` = 0.1 ms): the tracking error is 26 % of the amplitude with ``w = 0.25/h`` (the
+    bias 36 % by this estimate), 3.4 % at 1500, 0.7 % at 1000, 0.12 % at 600, 0.35 % at 400
+    (the lag), 1.5 % at 250."""
+    m = n + 1
+    lag = math.comb(m, 3) * (sine / w) ** 3
+    bias = w**m * h * h * sine / (16.0 * omega**n)
+    return lag, bias
+
+
+def prefilter_bandwidth(n: int, h: float, omega: float, sine: float) -> float:
+    """The prefilter's bandwidth: the one whose two errors (:func:`prefilter_errors`) add up
+    to the least, at most ``0.25/h``. Their sum ``C (sine/w)^3 + D w^m`` is least at
+    ``w^(m+3) = 3 C sine^3 / (m D)``."""
+    m = n + 1
+    c = math.comb(m, 3) * sine**3
+    d = h * h * sine / (16.0 * omega**n)
+    best = (3.0 * c / (m * d)) ** (1.0 / (m + 3))
+    return min(best, 0.25 / h)
+
 
 #: The check's sine uses at most this fraction of the shaping's rate and acceleration
-#: limits (the filter needs room to catch up with it after the start).
-SINE_SHARE = 0.5
+#: limits. It starts at rest at its lowest point (:data:`SINE_PHASE`), so the filter has no
+#: moving reference to catch up with: a tenth is margin enough (measured: the shaped sine
+#: within 1e-3 of its amplitude after at most 5300 samples on every plant of the study; at
+#: the sine's phase 0 it never catches up on three of them at 0.9, nor on the oven at 0.8).
+SINE_SHARE = 0.9
+
+#: The phase of the check's sine ``offset + a sin(w t + phase)``: it starts at its lowest
+#: point, at rest.
+SINE_PHASE = -0.5 * math.pi
 
 
 def shaped_demand(
@@ -1038,26 +1074,49 @@ def shaped_demand(
 def shaping_limits(
     findings: Findings, reference: float, budget: float, y_step: float, omega: float
 ) -> tuple[float, float]:
-    """``(max_rate, max_accel)`` of the shaping: those of a sine of ``SINE_AMPLITUDE
-    y_step`` at ``omega`` (the plant's time scale) over :data:`SINE_SHARE`, scaled up so
-    that a step of ``y_step`` uses the input room ``budget`` (``B_n`` times it) where it
-    allows more (a faster step), or down, and the sine with them, where it does not; the
-    step's demand measured by :func:`shaped_demand`."""
+    """``(max_rate, max_accel)`` of the shaping, so that a step of ``y_step`` asks for the
+    input room ``budget`` (``B_n`` times it; the step's demand measured by
+    :func:`shaped_demand`) and a sine of ``SINE_AMPLITUDE y_step`` passes at the plant's
+    time scale ``omega`` with :data:`SINE_SHARE` of them.
+
+    Where the budget allows more than the sine needs, both limits are scaled up together (a
+    faster step). Where it does not, the sine is slowed: to the fastest ``w`` whose limits
+    ``(a w, a w^2) / SINE_SHARE`` (``a`` its amplitude) the budget allows, found by
+    bisection on ``w`` (slowing it lowers the acceleration it needs as ``w^2``: the sine
+    keeps more of its frequency than scaling both limits down together would leave it)."""
     n = findings.order
     amplitude = SINE_AMPLITUDE * y_step / SINE_SHARE
-    rate, accel = amplitude * omega, amplitude * omega**2
     if n == 1:  # u follows the rate: a rate limiter
         return budget, 0.0
+
+    def limits(w: float) -> tuple[float, float]:
+        return amplitude * w, amplitude * w * w
+
+    rate, accel = limits(omega)
+    demand = shaped_demand(findings, reference, rate, accel, y_step)
+    if demand > budget:
+        low, high = 0.0, omega
+        for _ in range(40):  # the demand grows with w: the largest w within the budget
+            middle = 0.5 * (low + high)
+            if shaped_demand(findings, reference, *limits(middle), y_step) <= budget:
+                low = middle
+            else:
+                high = middle
+            if high - low < 1e-3 * high:
+                break
+        return limits(low)
     for _ in range(6):  # the demand is nearly proportional to a common scale of both
-        demand = shaped_demand(findings, reference, rate, accel, y_step)
         if not demand > 0:
             break
         ratio = budget / demand
         if abs(ratio - 1.0) < 0.02:
             break
         rate, accel = rate * ratio, accel * ratio
-    if shaped_demand(findings, reference, rate, accel, y_step) > budget * 1.05:
+        demand = shaped_demand(findings, reference, rate, accel, y_step)
+    if demand > budget * 1.05:
         rate, accel = 0.9 * rate, 0.9 * accel
+    if rate < limits(omega)[0]:  # the scaling overshot below the sine's own limits
+        rate, accel = limits(omega)
     return rate, accel
 
 
@@ -1241,10 +1300,7 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     # the reference: shaped (rate and acceleration limits) so that a step keeps u within
     # its room with half the least identified gain (the check's case x0.5), through a
     # prefilter fast enough not to lag a sine at the plant's own time scale
-    reference = min(
-        max(ratio * omega, SHAPED_RATIO * (n + 1) * plant_time_scale(findings, omega)),
-        0.25 / h,
-    )
+    reference = prefilter_bandwidth(n, h, omega, plant_time_scale(findings, omega))
     # the room: the step's (above the input holding its start, below the one holding its
     # end) and the sine's around the input holding the middle of the move
     u_mid = findings.holding_input(findings.y0 + 0.5 * y_step)
@@ -1314,20 +1370,25 @@ class SinePlan:
     transient: int  #: samples before the error is judged
     samples: int
     why: str  #: what set ``omega``
+    target: float = math.nan  #: the plant's time scale [rad/s] (``omega`` if not slowed)
 
 
 def sine_plan(design: Design, findings: Findings, request: TuneRequest) -> SinePlan:
     """The sine of the check: amplitude ``0.4 y_step`` around the middle of the move, at the
-    frequency of the slowest identified pole or a third of the loop bandwidth, the lower;
-    slower where the input range cannot drive it (its peak ``d^n y/dt^n`` with half the
-    least identified gain within the room around the input that holds the middle)."""
+    plant's time scale (:func:`plant_time_scale`: the frequency of the slowest identified
+    pole or a third of the loop bandwidth, the lower); slower where the input range cannot
+    drive it: where the shaping's limits, sized so that a step of ``y_step`` keeps ``u`` in
+    its room with half the least identified gain (:func:`shaping_limits`), pass only a
+    slower sine with :data:`SINE_SHARE` of them (or, without shaping, where its peak
+    ``d^n y/dt^n`` with half the least identified gain leaves the room around the input
+    that holds the middle). It starts at its lowest point, at rest (:data:`SINE_PHASE`)."""
     h, n = findings.sample_time, findings.order
-    slow = [abs(p) for p in findings.poles if abs(p) > 1e-6 * design.bandwidth]
-    candidates = {f"{LOOP_SHARE:g} of the loop bandwidth": LOOP_SHARE * design.bandwidth}
-    if slow:
-        candidates["the slowest identified pole"] = min(slow)
-    why = min(candidates, key=candidates.__getitem__)
-    omega = candidates[why]
+    target = plant_time_scale(findings, design.bandwidth)
+    if target < LOOP_SHARE * design.bandwidth:
+        why = "the slowest identified pole"
+    else:
+        why = f"{LOOP_SHARE:.3g} of the loop bandwidth"
+    omega = target
     amplitude = SINE_AMPLITUDE * design.y_step
     middle = findings.y0 + 0.5 * design.y_step
     if design.max_accel > 0 or design.max_rate > 0:  # what the shaping lets through
@@ -1345,11 +1406,15 @@ def sine_plan(design: Design, findings: Findings, request: TuneRequest) -> SineP
         )
         drivable = (room * 0.5 * b_low / amplitude) ** (1.0 / n) if room > 0 else 0.0
     if drivable < omega:
-        omega, why = drivable, "the input range (slower than the plant's time scale)"
+        omega = drivable
+        why = (
+            f"the input range: {drivable / target:.2f} of the plant's time scale, "
+            f"{target:.4g} rad/s ({why})"
+        )
     transient = _step_samples(design, findings)
     period = 2.0 * math.pi / omega / h if omega > 0 else math.inf
     samples = min(SINE_SAMPLES, transient + math.ceil(2.0 * period))
-    return SinePlan(omega, middle, amplitude, transient, samples, why)
+    return SinePlan(omega, middle, amplitude, transient, samples, why, target)
 
 
 def _step_samples(design: Design, findings: Findings) -> int:
@@ -1377,7 +1442,7 @@ def _check_runs(
     step_time = h * steps
     plan = sine_plan(design, findings, request)
     step = StepReference(y0 + dy)
-    sine = SineReference(plan.offset, plan.amplitude, plan.omega)
+    sine = SineReference(plan.offset, plan.amplitude, plan.omega, SINE_PHASE)
     noise = np.random.default_rng(1).standard_normal(steps + 1) * CHECK_NOISE * dy
     return [
         ("step", step, step_time, {}),
