@@ -569,6 +569,7 @@ def tuned_study(path: str | Path, quick: bool = False) -> TunedStudy:
     lo, hi = (float(v) for v in table["u_limits"])
     step_time = float(table.get("step_time", 100.0 / float(table.get("bandwidth", 1.0 / h))))
     omega = float(table.get("sine_omega", float(table.get("bandwidth", 1.0)) / 12.0))
+    phase = float(table.get("sine_phase", 0.0))  # the check's: from its lowest point, at rest
     period = 2.0 * math.pi / omega
     sine_time = float(table.get("sine_time", step_time + 2.0 * period))
     if quick:
@@ -581,7 +582,7 @@ def tuned_study(path: str | Path, quick: bool = False) -> TunedStudy:
         StudyScenario(
             "tracking",
             f"sine 0.4 x {y_step:g} at {omega:.3g} rad/s",
-            SineReference(y0 + 0.5 * y_step, 0.4 * y_step, omega),
+            SineReference(y0 + 0.5 * y_step, 0.4 * y_step, omega, phase),
             whole(sine_time),
             h,
         ),

@@ -1356,6 +1356,17 @@ SINE_SAMPLES = 100_000
 STEP_TARGET = 0.01
 SINE_TARGET = 0.1
 
+#: The saturation criterion: the share of the samples at which ``u`` sits at its clip (the
+#: controller clips the command exactly to ``u_min`` or ``u_max``, so a sample there is one
+#: at which the command left the range: the FMU's ``saturated``), over the part of the run
+#: where the reference moves: the step's shaped move and :data:`SATURATION_SETTLE` loop time
+#: constants after it, the sine's judged period. At most this share on the step and the
+#: sine (what the user will run); printed for every run.
+SATURATION_TARGET = 0.01
+
+#: Loop time constants after the step's shaped move that the saturation criterion covers.
+SATURATION_SETTLE = 10.0
+
 #: The sine's amplitude, a fraction of the step, around the middle of the move.
 SINE_AMPLITUDE = 0.4
 
@@ -1454,6 +1465,27 @@ def _check_runs(
     ]
 
 
+#: The runs the saturation criterion judges (it is printed for all).
+SATURATION_JUDGED = ("step", "sine")
+
+
+def judged_part(signal: NDArray[np.float64], plan: SinePlan, h: float) -> NDArray[np.float64]:
+    """The sine run's judged part of ``signal``: its last period, after the transient."""
+    period = max(1, round(2.0 * math.pi / plan.omega / h))
+    return signal[max(plan.transient, len(signal) - period) :]
+
+
+def _move_samples(design: Design, findings: Findings) -> int:
+    """The samples of a step run the saturation criterion covers: the shaped move and
+    :data:`SATURATION_SETTLE` loop time constants after it."""
+    from mtn_fmu.shaping import minimum_time
+
+    move = 0.0
+    if design.max_accel > 0 or design.max_rate > 0:
+        move = minimum_time(design.y_step, design.max_rate, design.max_accel)
+    return max(1, math.ceil((move + SATURATION_SETTLE / design.bandwidth) / findings.sample_time))
+
+
 def check(
     design: Design,
     findings: Findings,
@@ -1461,9 +1493,11 @@ def check(
     controller_fmu: Path,
 ) -> list[CheckRun]:
     """Co-simulate the design against the plant FMU on the check's runs. A step run passes
-    if it does not diverge, its error over its last 10 % stays within :data:`STEP_TARGET`
-    of the step and ``u`` within the limits; the sine if its error over its last period
-    (after the transient) stays within :data:`SINE_TARGET` of its amplitude."""
+    if it does not diverge and its error over its last 10 % stays within :data:`STEP_TARGET`
+    of the step; the sine if its error over its last period (after the transient) stays
+    within :data:`SINE_TARGET` of its amplitude; the step and the sine, moreover, if ``u``
+    sits at its limit on at most :data:`SATURATION_TARGET` of the samples where the
+    reference moves (``saturated_ratio``, printed for every run)."""
     from mtn_fmu.cosim import CosimulationError, cosimulate
 
     values = design.values()
@@ -1499,11 +1533,11 @@ def check(
         }
         failures = []
         if name == "sine":
-            period = max(1, round(2.0 * math.pi / plan.omega / findings.sample_time))
-            judged = error[max(plan.transient, len(error) - period) :]
+            judged = judged_part(error, plan, findings.sample_time)
             metrics["tracking_error"] = float(np.max(judged))
             metrics["tracking_ratio"] = metrics["tracking_error"] / plan.amplitude
             metrics["omega"] = plan.omega
+            metrics["omega_target"] = plan.target
             if not metrics["tracking_ratio"] <= SINE_TARGET:
                 failures.append(
                     f"sine error {metrics['tracking_error']:.3g} > {SINE_TARGET:.0%} of its "
@@ -1518,8 +1552,18 @@ def check(
                     f"error after settling {settled:.3g} > {STEP_TARGET:.0%} of the step "
                     f"{design.y_step:.3g}"
                 )
-        if metrics["u_min"] < request.u_min or metrics["u_max"] > request.u_max:
-            failures.append("u outside its limits")
+        window = (
+            judged_part(u, plan, findings.sample_time)
+            if name == "sine"
+            else u[: _move_samples(design, findings)]
+        )
+        clipped = (window <= request.u_min) | (window >= request.u_max)
+        metrics["saturated_ratio"] = float(np.mean(clipped)) if len(window) else 0.0
+        if name in SATURATION_JUDGED and not metrics["saturated_ratio"] <= SATURATION_TARGET:
+            failures.append(
+                f"u at its limit on {metrics['saturated_ratio']:.1%} of the samples "
+                f"> {SATURATION_TARGET:.0%} (the command leaves the input range)"
+            )
         out.append(CheckRun(name, not failures, tuple(failures), metrics, None, result.data))
     return out
 
@@ -1635,23 +1679,35 @@ class TuneResult:
             lines.append(f"  {omega:.4g} rad/s failed: {', '.join(failed)}")
         lines.append(
             f"check (targets: step error after settling <= {STEP_TARGET:.0%} of the step, "
-            f"sine error after its transient <= {SINE_TARGET:.0%} of its amplitude):"
+            f"sine error after its transient <= {SINE_TARGET:.0%} of its amplitude, u at its "
+            f"limit on <= {SATURATION_TARGET:.0%} of the step's move and the sine's period):"
         )
         for c in self.checks:
             m = c.metrics
             if not m:
                 figures = ""
             elif c.name == "sine":
+                slowed = m["omega"] < m.get("omega_target", m["omega"]) * (1.0 - 1e-9)
                 figures = (
-                    f"at {m['omega']:.4g} rad/s: error {m['tracking_error']:.3g} = "
-                    f"{m['tracking_ratio']:.2%} of the amplitude"
+                    f"at {m['omega']:.4g} rad/s"
+                    + (
+                        f" ({m['omega'] / m['omega_target']:.2f} of the plant's time scale "
+                        f"{m['omega_target']:.4g} rad/s: the input range cannot drive it "
+                        "faster)"
+                        if slowed
+                        else ""
+                    )
+                    + f": error {m['tracking_error']:.3g} = {m['tracking_ratio']:.2%} of "
+                    "the amplitude"
                 )
             else:
                 figures = f"error after settling {m['settled_ratio']:.2%} of the step"
             if m:
                 figures += (
-                    f", u in [{m['u_min']:.4g}, {m['u_max']:.4g}], 1/B_n "
-                    f"{m['inv_b_ratio']:.3f} of the prior"
+                    f", u in [{m['u_min']:.4g}, {m['u_max']:.4g}], at its limit "
+                    f"{m['saturated_ratio']:.1%}"
+                    + (f" (<= {SATURATION_TARGET:.0%})" if c.name in SATURATION_JUDGED else "")
+                    + f", 1/B_n {m['inv_b_ratio']:.3f} of the prior"
                 )
             verdict = "ok" if c.passed else "FAILED: " + "; ".join(c.failures)
             lines.append(f"  {c.name:24s} {verdict}  {figures}")
@@ -1859,8 +1915,8 @@ def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
 
 
 def _check_lengths(result: TuneResult) -> list[str]:
-    """``step_time``, ``sine_time``, ``sine_omega`` of the check, as TOML lines (what
-    ``mtn-fmu margins --parameters`` runs again)."""
+    """``step_time``, ``sine_time``, ``sine_omega``, ``sine_phase`` of the check, as TOML
+    lines (what ``mtn-fmu margins --parameters`` runs again)."""
     lines = []
     for c in result.checks:
         if c.trace is None or not len(c.trace):
@@ -1870,6 +1926,7 @@ def _check_lengths(result: TuneResult) -> list[str]:
         elif c.name == "sine" and c.metrics:
             lines.append(f"sine_time = {_toml_value(float(c.trace['time'][-1]))}")
             lines.append(f"sine_omega = {_toml_value(float(c.metrics['omega']))}")
+            lines.append(f"sine_phase = {_toml_value(SINE_PHASE)}")
     return lines
 
 
