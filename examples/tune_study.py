@@ -314,27 +314,54 @@ def _true_gain(key: str, result: TuneResult) -> float:
 
 def hydraulic_side_by_side(output_dir: str | Path) -> str:
     """The paper's two scenarios on the hydraulic plant (native FMUs): the package defaults
-    (hand-tuned for it) and the design ``tune`` made (its FMU built with the tuned start
-    values, run with none set), as a Markdown table."""
+    (hand-tuned for it), the design ``tune`` made (its FMU built with the tuned start
+    values, run with none set) and that FMU with its shaping switched off, as a Markdown
+    table; with the RMSE of the tuned design's shaped reference itself (as if ``y`` followed
+    it exactly: the shaping's own lag) and the share of samples with ``u`` at its limit."""
     from controller_fmu.native.build import LINUX64, build_native_fmus
+    from mtn_fmu.shaping import TrajectoryShaper
+    from mtn_fmu.tune import read_parameters_file
 
     out = Path(output_dir)
     default_controller, plant = build_native_fmus(out / "fmus_defaults", None, (2,), (LINUX64,))
     tuned_controller = out / "fmus_hydraulic" / default_controller.name
+    tuned = read_parameters_file(out / "hydraulic.toml").values
+    off = {"reference.max_rate": 0.0, "reference.max_accel": 0.0, "reference.lead": 0}
     lines = [
-        "| controller | step RMSE | step final error | sine RMSE | sine final error |",
-        "|---|---|---|---|---|",
+        "| controller | step RMSE (Table 1: 0.0336) | step final error | sine RMSE (Table 2: "
+        "0.01997) | sine final error | u at its limit (step, sine) |",
+        "|---|---|---|---|---|---|",
     ]
-    for label, controller in (
-        ("package defaults", default_controller),
-        ("tuned", tuned_controller),
+    for label, controller, values in (
+        ("package defaults", default_controller, {}),
+        ("tuned", tuned_controller, {}),
+        ("tuned, its shaping off", tuned_controller, off),
     ):
-        cells = []
+        cells, clipped = [], []
         for name in ("step", "tracking"):
             s = SCENARIOS[name]
-            r = cosimulate(controller, plant, s.reference, s.stop_time, s.step_size)
+            r = cosimulate(
+                controller, plant, s.reference, s.stop_time, s.step_size,
+                controller_parameters=values,
+            )  # fmt: skip
+            u = r["u"]
+            lo, hi = float(tuned["control.u_min"]), float(tuned["control.u_max"])
+            clipped.append(f"{np.mean((u <= lo) | (u >= hi)):.2%}")
             cells += [f"{r.metrics().rmse:.5f}", f"{abs(r['y'][-1] - r['y_ref'][-1]):.1e}"]
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {', '.join(clipped)} |")
+    shaper = TrajectoryShaper(
+        float(tuned["reference.max_rate"]),
+        float(tuned["reference.max_accel"]),
+        float(tuned["sample_time"]),
+    )
+    cells = []
+    for name in ("step", "tracking"):
+        s = SCENARIOS[name]
+        t = s.step_size * np.arange(round(s.stop_time / s.step_size) + 1)
+        r = s.reference.sample(t)
+        x, _ = shaper.run(r, start=0.0)
+        cells += [f"{math.sqrt(float(np.mean((x - r) ** 2))):.5f}", ""]
+    lines.append("| the tuned shaped reference itself (y = x_s) | " + " | ".join(cells) + " | |")
     return "\n".join(lines)
 
 
@@ -348,7 +375,8 @@ COLUMNS = (
     "bandwidth [rad/s]",
     "checks passed",
     "step: error after settling / step",
-    "sine: rad/s, error / amplitude",
+    "sine: rad/s (plant's time scale), error / amplitude",
+    "u at its limit: step, sine",
     "x0.5, x2, noise, delay: worst / step",
     "tune [s]",
     "cosim --parameters: RMSE",
@@ -362,12 +390,20 @@ def _settled(result: TuneResult, name: str) -> float:
     return run.metrics["settled_ratio"] if run.metrics else math.inf
 
 
-def _sine(result: TuneResult) -> tuple[float, float]:
-    """The sine's frequency and its error after the transient over its amplitude."""
+def _sine(result: TuneResult) -> tuple[float, float, float]:
+    """The sine's frequency, the plant's time scale (the frequency it was to run at) and its
+    error after the transient over its amplitude."""
     run = next(c for c in result.checks if c.name == "sine")
     if not run.metrics:
-        return math.nan, math.inf
-    return run.metrics["omega"], run.metrics["tracking_ratio"]
+        return math.nan, math.nan, math.inf
+    m = run.metrics
+    return m["omega"], m["omega_target"], m["tracking_ratio"]
+
+
+def _saturated(result: TuneResult, name: str) -> float:
+    """The share of a run's judged samples with ``u`` at its limit (1 if it diverged)."""
+    run = next(c for c in result.checks if c.name == name)
+    return run.metrics["saturated_ratio"] if run.metrics else 1.0
 
 
 def _gains(key: str, result: TuneResult, true_gain: float) -> str:
@@ -388,7 +424,7 @@ def table(rows: list[StudyRow]) -> str:
         names = ("input gain x0.5", "input gain x2", "noise 1e-4 of the step", "1 sample of delay")
         robust = max(_settled(res, name) for name in names)
         passed = sum(c.passed for c in res.checks)
-        omega, sine = _sine(res)
+        omega, target, sine = _sine(res)
         cells = (
             PLANTS[r.key].label,
             str(f.order),
@@ -398,7 +434,8 @@ def table(rows: list[StudyRow]) -> str:
             f"{d.bandwidth:.4g}",
             f"{passed} of {len(res.checks)}",
             f"{_settled(res, 'step'):.1e}",
-            f"{omega:.3g}, {sine:.1e}",
+            f"{omega:.3g} ({target:.3g}), {sine:.1e}",
+            f"{_saturated(res, 'step'):.1%}, {_saturated(res, 'sine'):.1%}",
             f"{robust:.1e}",
             f"{res.wall_time:.1f}",
             f"{r.cosim_rmse:.4g}",
@@ -427,7 +464,8 @@ def main(argv: list[str] | None = None) -> None:
     print(table(rows))
     print(
         "\ntargets: step error after settling <= 1 % of the step; sine error after the "
-        "transient <= 10 % of its amplitude; u within the limits"
+        "transient <= 10 % of its amplitude; u at its limit on <= 1 % of the step's move "
+        "and of the sine's judged period"
     )
     if "hydraulic" in args.plants:
         print()
