@@ -33,7 +33,7 @@ def test_tune_study_on_the_motor_driven_link(tmp_path):
     assert f.order == 3 and d.bandwidth == pytest.approx(15.0, rel=1e-9)
     assert f.input_gain == pytest.approx(622.83, rel=1e-4)
     assert row.true_gain == pytest.approx(623.05, rel=1e-4)
-    assert row.cosim_rmse == pytest.approx(0.07755, rel=1e-2)
+    assert row.cosim_rmse == pytest.approx(0.06906, rel=1e-2)
     assert row.plain_gap == 0.0  # the built FMU's start values are the file's
     assert "| motor-driven link | 3 | 622.83 / 623.05 |" in tune_study.table([row])
     for name in ("motor_link.toml", "motor_link.png"):
@@ -41,17 +41,19 @@ def test_tune_study_on_the_motor_driven_link(tmp_path):
 
 
 #: ``python -m examples.tune_study``, measured (x86-64, gcc 12): per plant the relative
-#: degree, the loop bandwidth [rad/s], the sine's frequency [rad/s] and its error after the
-#: transient over its amplitude.
+#: degree, the loop bandwidth [rad/s], the sine's frequency [rad/s] (the plant's time
+#: scale: a third of the loop bandwidth or the slowest pole; lower for the actuator arm and
+#: the oven, whose input range cannot drive it) and its error after the transient over its
+#: amplitude.
 STUDY = {
-    "hydraulic": (3, 150.0, 12.5, 0.03685),
-    "servo_c": (3, 150.0, 12.5, 0.03685),
-    "motor_link": (3, 15.0, 1.25, 0.07109),
-    "n2_nonlinear": (2, 15.0, 1.25, 0.02011),
-    "pendulum_motor": (2, 150.0, 8.615, 2.739e-4),
-    "thermal_oven": (2, 0.03, 4.885e-4, 6.123e-4),
-    "gravity_arm": (3, 15.0, 1.25, 0.04052),
-    "conical_tank": (2, 1.5, 0.07188, 0.009468),
+    "hydraulic": (3, 150.0, 50.0, 1.588e-3),
+    "servo_c": (3, 150.0, 50.0, 1.588e-3),
+    "motor_link": (3, 15.0, 5.0, 7.904e-3),
+    "n2_nonlinear": (2, 15.0, 3.398, 0.01537),
+    "pendulum_motor": (2, 150.0, 8.615, 3.329e-6),
+    "thermal_oven": (2, 0.03, 9.062e-4, 1.226e-3),
+    "gravity_arm": (3, 15.0, 5.0, 4.922e-3),
+    "conical_tank": (2, 1.5, 0.08936, 7.166e-3),
 }
 
 
@@ -59,8 +61,9 @@ STUDY = {
 def test_tune_study_commissions_all_eight_plants(tmp_path):
     """The whole study (a few minutes): every plant commissioned with its connections, limits
     and --y-step only, every check passed (the step within 1 % after settling, the sine
-    within 10 % of its amplitude after the transient, u within the limits, the robustness
-    cases), every experiment's input inside the range, the built FMU running the file."""
+    within 10 % of its amplitude after the transient, u at its limit on at most 1 % of the
+    samples where the reference moves, the robustness cases), every experiment's input
+    inside the range, the built FMU running the file."""
     from examples import tune_study
 
     rows = tune_study.run_study(tmp_path)
@@ -76,14 +79,19 @@ def test_tune_study_commissions_all_eight_plants(tmp_path):
         by = {c.name: c for c in res.checks}
         assert by["sine"].metrics["omega"] == pytest.approx(omega, rel=1e-2), row.key
         assert by["sine"].metrics["tracking_ratio"] == pytest.approx(sine, rel=0.15), row.key
+        for name in ("step", "sine"):  # measured: 0, the oven's step 0.57 % (its start)
+            assert by[name].metrics["saturated_ratio"] <= 0.01, (row.key, name)
         assert row.plain_gap == 0.0
     text = tune_study.table(rows)
     assert text.count("| 6 of 6 |") == len(tune_study.PLANTS)
     # margins --parameters --quick on the new plants (the README's summary): measured
     by_key = {r.key: r for r in rows}
     for key, (runs, missed) in {
-        "thermal_oven": (52, 2),  # emissivity x2 > 1: the FMU refuses it
-        "gravity_arm": (56, 1),  # the sine's u ripple with noise of 1e-5 of the step
+        # emissivity x2 > 1: the FMU refuses it; T_amb x2 and the heater's range narrowed
+        # to [250, 1750] W: the oven cannot come down to the sine's lowest point, 26 degC
+        "thermal_oven": (52, 4),
+        # the sine's u ripple with noise of 1e-5 of the step; k_t x0.5 and R x2 on the sine
+        "gravity_arm": (56, 3),
         "conical_tank": (40, 2),  # c_out x2: the pump cannot hold the end of the move
     }.items():
         line = tune_study.margins_quick(by_key[key], tmp_path, workers=2)

@@ -29,10 +29,12 @@ from mtn_fmu.tune import (
 from plant_models.hydraulic import HydraulicParameters
 
 #: Measured on the hydraulic plant (x86-64, gcc 12): 1/B_n at the end of the x0.5 and x2
-#: runs over the prior, and the sine's error after its transient over its amplitude.
-INV_B_HALF = 1.933
-INV_B_DOUBLE = 0.4973
-SINE_HYDRAULIC = 0.03685
+#: runs over the prior, the sine's error after its transient over its amplitude (at a
+#: third of the loop bandwidth), and the largest u of the check's step.
+INV_B_HALF = 1.960
+INV_B_DOUBLE = 0.498
+SINE_HYDRAULIC = 1.588e-3
+STEP_U_MAX = 2.468
 
 
 @pytest.fixture(scope="module")
@@ -88,14 +90,41 @@ def test_the_design_passes_its_check(tuned):
     assert by["input gain x0.5"].metrics["inv_b_ratio"] == pytest.approx(INV_B_HALF, rel=1e-2)
     assert by["input gain x2"].metrics["inv_b_ratio"] == pytest.approx(INV_B_DOUBLE, rel=1e-2)
     assert by["step"].metrics["settled_ratio"] < 1e-5
-    # the sine: 0.4 of the step at 1/12 of the loop bandwidth (the integrator's plant has
-    # no slower pole), its error after the transient measured 3.7 % of the amplitude
-    assert by["sine"].metrics["omega"] == pytest.approx(12.5)
+    # the sine: 0.4 of the step at a third of the loop bandwidth (the plant's poles, the
+    # integrator's aside, are faster: |p| = 298), not slowed; its error after the transient
+    # measured 0.16 % of the amplitude (26 % with the prefilter at 0.25/h, where the
+    # sampling bias of x_d^(n) ruled: tune.prefilter_errors)
+    assert by["sine"].metrics["omega"] == pytest.approx(50.0)
+    assert by["sine"].metrics["omega_target"] == pytest.approx(50.0)
     assert by["sine"].metrics["tracking_ratio"] == pytest.approx(SINE_HYDRAULIC, rel=0.05)
+    assert tuned.design.reference_bandwidth == pytest.approx(632.5, rel=1e-3)
     for c in tuned.checks:
         assert -5.0 <= c.metrics["u_min"] and c.metrics["u_max"] <= 5.0
-    # the shaping keeps the step's u well inside the range (measured 1.86 of 5)
-    assert by["step"].metrics["u_max"] < 2.5
+        assert c.metrics["saturated_ratio"] == 0.0  # u never at its limit
+    # the shaping keeps the step's u inside half the range (measured 2.47 of 5)
+    assert by["step"].metrics["u_max"] == pytest.approx(STEP_U_MAX, rel=0.02)
+
+
+def test_the_saturation_criterion_fails_a_design_that_saturates(tuned, native_fmus):
+    """The controller clips its command exactly to ``[u_min, u_max]``, so a sample of ``u``
+    at a limit is one at which it saturated (the FMU's ``saturated``). The tuned design
+    keeps ``u`` off its limits (above); the same design with its shaping switched off (the
+    prefilter alone, as the package defaults run) saturates on the step's move, measured
+    30 samples of the 667 it covers (4.5 %), and the check fails it although its error
+    after settling passes."""
+    from mtn_fmu.tune import SATURATION_TARGET, check
+
+    d = tuned.design
+    off = {"reference.max_rate": 0.0, "reference.max_accel": 0.0, "reference.lead": 0}
+    bare = dataclasses.replace(d, params=d.params.replace(off), max_rate=0.0, max_accel=0.0)
+    controller = native_fmus[("MTNController", 2)]
+    runs = {r.name: r for r in check(bare, tuned.findings, tuned.request, controller)}
+    step = runs["step"]
+    assert step.metrics["settled_ratio"] <= 0.01  # the step error alone would pass
+    assert step.metrics["saturated_ratio"] == pytest.approx(0.045, rel=0.1)
+    assert step.metrics["saturated_ratio"] > SATURATION_TARGET
+    assert not step.passed
+    assert any("at its limit on 4.5% of the samples" in f for f in step.failures)
 
 
 def test_parameters_file_round_trip(tuned, tmp_path):
@@ -253,9 +282,9 @@ def test_parameters_file_errors(tmp_path):
 #: degree, ``B_n`` at its two operating points, the sine's frequency [rad/s] and its error
 #: after the transient over its amplitude.
 NEW_PLANTS = {
-    "thermal_oven": (60.0, 2, (3.093e-6, 3.998e-6), 4.885e-4, 6.12e-4),
-    "gravity_arm": (1.0, 3, (142.9, 161.6), 1.25, 0.04052),
-    "conical_tank": (0.6, 2, (0.02262, 0.01687), 0.07188, 0.009468),
+    "thermal_oven": (60.0, 2, (3.093e-6, 3.998e-6), 9.062e-4, 1.226e-3),
+    "gravity_arm": (1.0, 3, (142.9, 161.6), 5.0, 4.922e-3),
+    "conical_tank": (0.6, 2, (0.02262, 0.01687), 0.08936, 7.166e-3),
 }
 
 
@@ -296,6 +325,12 @@ def test_commissioning_a_new_plant(name, tmp_path):
             assert c.metrics["settled_ratio"] <= 0.01
     text = result.report()
     assert "experiments" in text and "s of plant time" in text and "spread" in text
+    # the oven's sine is slowed by its input range, and the report says by how much
+    slowed = "0.43 of the plant's time scale 0.002132 rad/s: the input range cannot drive it"
+    assert (slowed in text) == (name == "thermal_oven")
+    assert by["sine"].metrics["omega_target"] == pytest.approx(
+        {"thermal_oven": 2.132e-3}.get(name, omega), rel=1e-3
+    )
 
 
 def test_the_move_derived_from_a_one_sided_plant(tmp_path):
