@@ -21,11 +21,13 @@ limits (:class:`TuneRequest`). It
    ``omega_c`` and in the input by ``B_n``; ``omega_c`` is the largest bandwidth the sample
    time and the measured noise allow; the reference shaped (``reference.max_rate``,
    ``reference.max_accel``, ``reference.lead``: :mod:`mtn_fmu.shaping`) so that a step of
-   ``y_step`` keeps ``u`` in its room with half the gain, the prefilter fast against the
-   plant's time scale (README, "Commissioning");
+   ``y_step`` keeps ``u`` in its room with half the gain, the prefilter between its lag of
+   a sine at the plant's time scale and the sampling bias of its top derivative (README,
+   "Commissioning");
 4. **checks** the design in co-simulation against the plant FMU (:func:`check`): a step of
    ``y_step`` (its error after settling within 1 % of it), a sine of ``0.4 y_step`` at the
-   plant's time scale (its error after the transient within 10 % of its amplitude), and the
+   plant's time scale (its error after the transient within 10 % of its amplitude), ``u``
+   at its limit on at most 1 % of the samples where the reference moves, and the
    robustness cases of the margins study that do not need the plant's constants:
    measurement noise, a sample of extra delay, the plant's input gain times 0.5 and 2
    (through a scaled drive). A design that fails is retried at a lower bandwidth; the one
@@ -1225,9 +1227,10 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     """The controller for the identified plant at the loop bandwidth ``bandwidth`` (default:
     the largest the sample time and the measured noise allow; README, "Commissioning").
 
-    The reference prefilter's bandwidth is ``8/3`` of the loop's (the defaults' ratio), or
-    lower where the input range cannot drive a step of ``y_step`` that fast with half the
-    identified input gain: its peak ``d^n x_d/dt^n`` needs ``u`` in proportion.
+    The reference prefilter's bandwidth is the one whose lag of the check's sine and
+    sampling bias of ``x_d^(n)`` add up to the least (:func:`prefilter_bandwidth`); the
+    shaping's limits keep a step of ``y_step`` within half the input room with half the
+    least identified input gain (:func:`shaping_limits`).
 
     Raises
     ------
