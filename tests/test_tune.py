@@ -591,3 +591,44 @@ def test_an_fmi3_plants_errors_are_the_fmi2_plants(native_fmus, case):
         .replace("a Real value", "a Float64 value")
     )
     assert messages[3] == fmi3
+
+
+@pytest.mark.parametrize(("n", "w", "h"), [(3, 2000.0, 1e-4), (2, 250.0, 1e-3)])
+def test_the_prefilters_sampling_bias(n, w, h):
+    """What ``tune.prefilter_errors`` models, against the controller's own prefilter fed a
+    sine (``w^m/(s + w)^m``, ``m = n + 1``, its input held over the sample): at the sample
+    times its top state ``x_d^(n)`` is off its mean over the sample (``x_d^(n-1)``'s change
+    over it, over ``h``, less the smooth ``h/2 x_d^(n+1)``) by ``-w^m h^2 x_d'/12``, measured
+    within 2.6 % (n = 3, ``w h`` = 0.2) and 4.0 % (n = 2, ``w h`` = 0.25) of its amplitude;
+    and ``prefilter_bandwidth`` is where the two modelled errors balance, m : 3 (the least
+    of their sum ``C w^-3 + D w^m``)."""
+    import math
+
+    from mtn_fmu.controller import MTNController
+    from mtn_fmu.parameters import ControllerStructure, MTNParameters
+    from mtn_fmu.tune import prefilter_bandwidth, prefilter_errors
+
+    omega, amplitude = 12.5 if n == 3 else 3.0, 0.4
+    lam = (150.0**2, 300.0) if n == 3 else (150.0,)
+    params = MTNParameters().replace(
+        {"sample_time": h, "reference.bandwidth": w, "reference.order": n + 1,
+         "control.Lambda": lam}
+    )  # fmt: skip
+    controller = MTNController(ControllerStructure(n=n, t=1), params)
+    samples = round(3 * 2 * math.pi / omega / h)
+    x_d = np.empty((samples, n + 1))
+    for k in range(samples):
+        controller.step(0.0, amplitude * math.sin(omega * k * h))
+        x_d[k] = controller.outputs.x_d
+    k0 = samples // 2
+    t = h * np.arange(k0, samples - 1)
+    mean_top = (x_d[k0 + 1 :, n - 1] - x_d[k0:-1, n - 1]) / h
+    top_rate = amplitude * omega ** (n + 1) * np.real(1j ** (n + 1) * np.exp(1j * omega * t))
+    smooth = 0.5 * h * top_rate
+    bias = x_d[k0:-1, n] - mean_top + smooth
+    model = -(w ** (n + 1)) * h * h / 12.0 * x_d[k0:-1, 1]
+    assert np.max(np.abs(bias - model)) <= 0.06 * np.max(np.abs(model))
+    # the design's bandwidth balances the lag and the bias at m : 3
+    best = prefilter_bandwidth(n, 1e-4, 150.0, 50.0)
+    lag, sampled = prefilter_errors(n, 1e-4, 150.0, 50.0, best)
+    assert lag / sampled == pytest.approx((n + 1) / 3.0, rel=1e-9)
