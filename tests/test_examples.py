@@ -99,6 +99,35 @@ def test_tune_study_commissions_all_eight_plants(tmp_path):
 
 
 @pytest.mark.slow
+def test_the_tuned_hydraulic_design_against_tables_1_and_2(tmp_path):
+    """The README's second commissioning table (``tune_study.hydraulic_side_by_side``): the
+    paper's two scenarios with the package defaults, the tuned design, the tuned design
+    with its shaping off, and the tuned shaped reference itself, measured; then the paper's
+    numbers as their own checks: Table 1 met, Table 2 missed by the shaping's own lag."""
+    from examples import tune_study
+
+    tune_study.run_study(tmp_path, keys=("hydraulic",))
+    text = tune_study.hydraulic_side_by_side(tmp_path)
+    rows = {
+        line.split(" | ")[0].lstrip("| "): line.split(" | ")[1:] for line in text.splitlines()[2:]
+    }
+    figures = {label: (float(cells[0]), float(cells[2])) for label, cells in rows.items()}
+    measured = {
+        "package defaults": (0.02711, 0.01920),
+        "tuned": (0.03063, 0.02168),
+        "tuned, its shaping off": (0.02912, 0.02061),
+        "the tuned shaped reference itself (y = x_s)": (0.03037, 0.02149),
+    }
+    for label, (step, sine) in measured.items():
+        assert figures[label][0] == pytest.approx(step, rel=2e-3), label
+        assert figures[label][1] == pytest.approx(sine, rel=2e-3), label
+    tuned, shaped = figures["tuned"], figures["the tuned shaped reference itself (y = x_s)"]
+    assert tuned[0] <= 0.0336  # Table 1 (MTN): met
+    assert tuned[1] > 0.01997 and shaped[1] > 0.01997  # Table 2: missed, by the shaping
+    assert tuned[1] - shaped[1] < 5e-4  # the loop adds little to the shaping's lag
+
+
+@pytest.mark.slow
 def test_design_choices_each_undone(native_fmus, tmp_path):
     """``examples/design_choices.py`` (the README's departures table), the 1 s runs: each
     choice of the defaults against the change that undoes it, measured."""
