@@ -21,11 +21,13 @@ limits (:class:`TuneRequest`). It
    ``omega_c`` and in the input by ``B_n``; ``omega_c`` is the largest bandwidth the sample
    time and the measured noise allow; the reference shaped (``reference.max_rate``,
    ``reference.max_accel``, ``reference.lead``: :mod:`mtn_fmu.shaping`) so that a step of
-   ``y_step`` keeps ``u`` in its room with half the gain, the prefilter fast against the
-   plant's time scale (README, "Commissioning");
+   ``y_step`` keeps ``u`` in its room with half the gain, the prefilter between its lag of
+   a sine at the plant's time scale and the sampling bias of its top derivative (README,
+   "Commissioning");
 4. **checks** the design in co-simulation against the plant FMU (:func:`check`): a step of
    ``y_step`` (its error after settling within 1 % of it), a sine of ``0.4 y_step`` at the
-   plant's time scale (its error after the transient within 10 % of its amplitude), and the
+   plant's time scale (its error after the transient within 10 % of its amplitude), ``u``
+   at its limit on at most 1 % of the samples where the reference moves, and the
    robustness cases of the margins study that do not need the plant's constants:
    measurement noise, a sample of extra delay, the plant's input gain times 0.5 and 2
    (through a scaled drive). A design that fails is retried at a lower bandwidth; the one
@@ -962,32 +964,68 @@ def _prior(findings: Findings, y_step: float) -> tuple[float, ...]:
 
 
 def plant_time_scale(findings: Findings, omega: float) -> float:
-    """The frequency the user's references move at [rad/s]: that of the slowest identified
-    pole (not at the origin), or :data:`LOOP_SHARE` of the loop bandwidth ``omega``, the
-    lower."""
+    """The frequency the user's references move at [rad/s] (issue 18): that of the slowest
+    identified pole (not at the origin), or :data:`LOOP_SHARE` of the loop bandwidth
+    ``omega``, the lower."""
     slow = [abs(p) for p in findings.poles if abs(p) > 1e-6 * omega]
     return min([LOOP_SHARE * omega, *slow])
 
 
-#: The check's sine is at most this fraction of the loop bandwidth. The issue asks for a
-#: third; measured on the hydraulic plant (native FMUs, the shaping's lead on; its slowest
-#: pole is the integrator's, so the loop sets the sine): the tracking error of a sine of
-#: 0.4 y_step after its transient is 26 % of its amplitude at w_c/3 (the sine slowed to
-#: 39.6 rad/s by the input room), 17 % at w_c/6, 3.7 % at w_c/12: the loop's own lag. A
-#: twelfth keeps the 10 % target on plants whose poles are all faster than the loop.
-LOOP_SHARE = 1.0 / 12.0
+#: The check's sine is at most this fraction of the loop bandwidth (issue 18: a third).
+LOOP_SHARE = 1.0 / 3.0
 
 
 #: The terms of the prefilter's lag the shaped reference makes up for (``reference.lead``):
 #: a sine at the plant's time scale then lags by ``O((omega / w)^3)``.
 SHAPING_LEAD = 2
 
-#: The prefilter is at least this many times ``n + 1`` the sine's frequency.
-SHAPED_RATIO = 40.0
+
+def prefilter_errors(n: int, h: float, omega: float, sine: float, w: float) -> tuple[float, float]:
+    """The two errors the prefilter ``w^m/(s + w)^m`` (``m = n + 1``, the lead
+    :data:`SHAPING_LEAD`) makes on a sine at ``sine`` rad/s tracked by the loop at ``omega``
+    at the sample time ``h``, each a fraction of the sine's amplitude:
+
+    * its **lag**: with the lead the first terms of ``(1 + s/w)^m`` are made up for, the
+      next one is left, ``C(m, 3) (sine / w)^3``;
+    * the **sampling bias of its top derivative**: the prefilter is fed a staircase (its
+      input is held over the sample), and its top state ``x_d^(n)`` answers the staircase's
+      sawtooth about the smooth reference with a ripple of ``w^m/s`` times it, in the same
+      phase at every sample: ``x_d^(n)`` at the sample times is off its mean over the sample
+      by ``w^m h^2 x_d' / 12``. The control law's feed-forward ``x_d^(n) / B_n`` passes it to
+      ``u``, and the error loop (``nu`` decaying at ``k sigma_(n+1)/sigma_n = 4/3 omega``,
+      ``e`` at ``omega``, ``n - 1`` times) leaves ``w^m h^2 sine / (16 omega^n)`` of it.
+
+    Measured on the hydraulic plant (native FMUs, the sine at 39.6 rad/s, ``omega`` = 150,
+    ``h`` = 0.1 ms): the tracking error is 26 % of the amplitude with ``w = 0.25/h`` (the
+    bias 36 % by this estimate), 3.4 % at 1500, 0.7 % at 1000, 0.12 % at 600, 0.35 % at 400
+    (the lag), 1.5 % at 250."""
+    m = n + 1
+    lag = math.comb(m, 3) * (sine / w) ** 3
+    bias = w**m * h * h * sine / (16.0 * omega**n)
+    return lag, bias
+
+
+def prefilter_bandwidth(n: int, h: float, omega: float, sine: float) -> float:
+    """The prefilter's bandwidth: the one whose two errors (:func:`prefilter_errors`) add up
+    to the least, at most ``0.25/h``. Their sum ``C (sine/w)^3 + D w^m`` is least at
+    ``w^(m+3) = 3 C sine^3 / (m D)``."""
+    m = n + 1
+    c = math.comb(m, 3) * sine**3
+    d = h * h * sine / (16.0 * omega**n)
+    best = (3.0 * c / (m * d)) ** (1.0 / (m + 3))
+    return min(best, 0.25 / h)
+
 
 #: The check's sine uses at most this fraction of the shaping's rate and acceleration
-#: limits (the filter needs room to catch up with it after the start).
-SINE_SHARE = 0.5
+#: limits. It starts at rest at its lowest point (:data:`SINE_PHASE`), so the filter has no
+#: moving reference to catch up with: a tenth is margin enough (measured: the shaped sine
+#: within 1e-3 of its amplitude after at most 5300 samples on every plant of the study; at
+#: the sine's phase 0 it never catches up on three of them at 0.9, nor on the oven at 0.8).
+SINE_SHARE = 0.9
+
+#: The phase of the check's sine ``offset + a sin(w t + phase)``: it starts at its lowest
+#: point, at rest.
+SINE_PHASE = -0.5 * math.pi
 
 
 def shaped_demand(
@@ -1036,26 +1074,49 @@ def shaped_demand(
 def shaping_limits(
     findings: Findings, reference: float, budget: float, y_step: float, omega: float
 ) -> tuple[float, float]:
-    """``(max_rate, max_accel)`` of the shaping: those of a sine of ``SINE_AMPLITUDE
-    y_step`` at ``omega`` (the plant's time scale) over :data:`SINE_SHARE`, scaled up so
-    that a step of ``y_step`` uses the input room ``budget`` (``B_n`` times it) where it
-    allows more (a faster step), or down, and the sine with them, where it does not; the
-    step's demand measured by :func:`shaped_demand`."""
+    """``(max_rate, max_accel)`` of the shaping, so that a step of ``y_step`` asks for the
+    input room ``budget`` (``B_n`` times it; the step's demand measured by
+    :func:`shaped_demand`) and a sine of ``SINE_AMPLITUDE y_step`` passes at the plant's
+    time scale ``omega`` with :data:`SINE_SHARE` of them.
+
+    Where the budget allows more than the sine needs, both limits are scaled up together (a
+    faster step). Where it does not, the sine is slowed: to the fastest ``w`` whose limits
+    ``(a w, a w^2) / SINE_SHARE`` (``a`` its amplitude) the budget allows, found by
+    bisection on ``w`` (slowing it lowers the acceleration it needs as ``w^2``: the sine
+    keeps more of its frequency than scaling both limits down together would leave it)."""
     n = findings.order
     amplitude = SINE_AMPLITUDE * y_step / SINE_SHARE
-    rate, accel = amplitude * omega, amplitude * omega**2
     if n == 1:  # u follows the rate: a rate limiter
         return budget, 0.0
+
+    def limits(w: float) -> tuple[float, float]:
+        return amplitude * w, amplitude * w * w
+
+    rate, accel = limits(omega)
+    demand = shaped_demand(findings, reference, rate, accel, y_step)
+    if demand > budget:
+        low, high = 0.0, omega
+        for _ in range(40):  # the demand grows with w: the largest w within the budget
+            middle = 0.5 * (low + high)
+            if shaped_demand(findings, reference, *limits(middle), y_step) <= budget:
+                low = middle
+            else:
+                high = middle
+            if high - low < 1e-3 * high:
+                break
+        return limits(low)
     for _ in range(6):  # the demand is nearly proportional to a common scale of both
-        demand = shaped_demand(findings, reference, rate, accel, y_step)
         if not demand > 0:
             break
         ratio = budget / demand
         if abs(ratio - 1.0) < 0.02:
             break
         rate, accel = rate * ratio, accel * ratio
-    if shaped_demand(findings, reference, rate, accel, y_step) > budget * 1.05:
+        demand = shaped_demand(findings, reference, rate, accel, y_step)
+    if demand > budget * 1.05:
         rate, accel = 0.9 * rate, 0.9 * accel
+    if rate < limits(omega)[0]:  # the scaling overshot below the sine's own limits
+        rate, accel = limits(omega)
     return rate, accel
 
 
@@ -1164,9 +1225,10 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     """The controller for the identified plant at the loop bandwidth ``bandwidth`` (default:
     the largest the sample time and the measured noise allow; README, "Commissioning").
 
-    The reference prefilter's bandwidth is ``8/3`` of the loop's (the defaults' ratio), or
-    lower where the input range cannot drive a step of ``y_step`` that fast with half the
-    identified input gain: its peak ``d^n x_d/dt^n`` needs ``u`` in proportion.
+    The reference prefilter's bandwidth is the one whose lag of the check's sine and
+    sampling bias of ``x_d^(n)`` add up to the least (:func:`prefilter_bandwidth`); the
+    shaping's limits keep a step of ``y_step`` within half the input room with half the
+    least identified input gain (:func:`shaping_limits`).
 
     Raises
     ------
@@ -1239,10 +1301,7 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     # the reference: shaped (rate and acceleration limits) so that a step keeps u within
     # its room with half the least identified gain (the check's case x0.5), through a
     # prefilter fast enough not to lag a sine at the plant's own time scale
-    reference = min(
-        max(ratio * omega, SHAPED_RATIO * (n + 1) * plant_time_scale(findings, omega)),
-        0.25 / h,
-    )
+    reference = prefilter_bandwidth(n, h, omega, plant_time_scale(findings, omega))
     # the room: the step's (above the input holding its start, below the one holding its
     # end) and the sine's around the input holding the middle of the move
     u_mid = findings.holding_input(findings.y0 + 0.5 * y_step)
@@ -1298,6 +1357,17 @@ SINE_SAMPLES = 100_000
 STEP_TARGET = 0.01
 SINE_TARGET = 0.1
 
+#: The saturation criterion: the share of the samples at which ``u`` sits at its clip (the
+#: controller clips the command exactly to ``u_min`` or ``u_max``, so a sample there is one
+#: at which the command left the range: the FMU's ``saturated``), over the part of the run
+#: where the reference moves: the step's shaped move and :data:`SATURATION_SETTLE` loop time
+#: constants after it, the sine's judged period. At most this share on the step and the
+#: sine (what the user will run); printed for every run.
+SATURATION_TARGET = 0.01
+
+#: Loop time constants after the step's shaped move that the saturation criterion covers.
+SATURATION_SETTLE = 10.0
+
 #: The sine's amplitude, a fraction of the step, around the middle of the move.
 SINE_AMPLITUDE = 0.4
 
@@ -1312,20 +1382,25 @@ class SinePlan:
     transient: int  #: samples before the error is judged
     samples: int
     why: str  #: what set ``omega``
+    target: float = math.nan  #: the plant's time scale [rad/s] (``omega`` if not slowed)
 
 
 def sine_plan(design: Design, findings: Findings, request: TuneRequest) -> SinePlan:
     """The sine of the check: amplitude ``0.4 y_step`` around the middle of the move, at the
-    frequency of the slowest identified pole or a third of the loop bandwidth, the lower;
-    slower where the input range cannot drive it (its peak ``d^n y/dt^n`` with half the
-    least identified gain within the room around the input that holds the middle)."""
+    plant's time scale (:func:`plant_time_scale`: the frequency of the slowest identified
+    pole or a third of the loop bandwidth, the lower); slower where the input range cannot
+    drive it: where the shaping's limits, sized so that a step of ``y_step`` keeps ``u`` in
+    its room with half the least identified gain (:func:`shaping_limits`), pass only a
+    slower sine with :data:`SINE_SHARE` of them (or, without shaping, where its peak
+    ``d^n y/dt^n`` with half the least identified gain leaves the room around the input
+    that holds the middle). It starts at its lowest point, at rest (:data:`SINE_PHASE`)."""
     h, n = findings.sample_time, findings.order
-    slow = [abs(p) for p in findings.poles if abs(p) > 1e-6 * design.bandwidth]
-    candidates = {f"{LOOP_SHARE:g} of the loop bandwidth": LOOP_SHARE * design.bandwidth}
-    if slow:
-        candidates["the slowest identified pole"] = min(slow)
-    why = min(candidates, key=candidates.__getitem__)
-    omega = candidates[why]
+    target = plant_time_scale(findings, design.bandwidth)
+    if target < LOOP_SHARE * design.bandwidth:
+        why = "the slowest identified pole"
+    else:
+        why = f"{LOOP_SHARE:.3g} of the loop bandwidth"
+    omega = target
     amplitude = SINE_AMPLITUDE * design.y_step
     middle = findings.y0 + 0.5 * design.y_step
     if design.max_accel > 0 or design.max_rate > 0:  # what the shaping lets through
@@ -1343,11 +1418,15 @@ def sine_plan(design: Design, findings: Findings, request: TuneRequest) -> SineP
         )
         drivable = (room * 0.5 * b_low / amplitude) ** (1.0 / n) if room > 0 else 0.0
     if drivable < omega:
-        omega, why = drivable, "the input range (slower than the plant's time scale)"
+        omega = drivable
+        why = (
+            f"the input range: {drivable / target:.2f} of the plant's time scale, "
+            f"{target:.4g} rad/s ({why})"
+        )
     transient = _step_samples(design, findings)
     period = 2.0 * math.pi / omega / h if omega > 0 else math.inf
     samples = min(SINE_SAMPLES, transient + math.ceil(2.0 * period))
-    return SinePlan(omega, middle, amplitude, transient, samples, why)
+    return SinePlan(omega, middle, amplitude, transient, samples, why, target)
 
 
 def _step_samples(design: Design, findings: Findings) -> int:
@@ -1375,7 +1454,7 @@ def _check_runs(
     step_time = h * steps
     plan = sine_plan(design, findings, request)
     step = StepReference(y0 + dy)
-    sine = SineReference(plan.offset, plan.amplitude, plan.omega)
+    sine = SineReference(plan.offset, plan.amplitude, plan.omega, SINE_PHASE)
     noise = np.random.default_rng(1).standard_normal(steps + 1) * CHECK_NOISE * dy
     return [
         ("step", step, step_time, {}),
@@ -1387,6 +1466,27 @@ def _check_runs(
     ]
 
 
+#: The runs the saturation criterion judges (it is printed for all).
+SATURATION_JUDGED = ("step", "sine")
+
+
+def judged_part(signal: NDArray[np.float64], plan: SinePlan, h: float) -> NDArray[np.float64]:
+    """The sine run's judged part of ``signal``: its last period, after the transient."""
+    period = max(1, round(2.0 * math.pi / plan.omega / h))
+    return signal[max(plan.transient, len(signal) - period) :]
+
+
+def _move_samples(design: Design, findings: Findings) -> int:
+    """The samples of a step run the saturation criterion covers: the shaped move and
+    :data:`SATURATION_SETTLE` loop time constants after it."""
+    from mtn_fmu.shaping import minimum_time
+
+    move = 0.0
+    if design.max_accel > 0 or design.max_rate > 0:
+        move = minimum_time(design.y_step, design.max_rate, design.max_accel)
+    return max(1, math.ceil((move + SATURATION_SETTLE / design.bandwidth) / findings.sample_time))
+
+
 def check(
     design: Design,
     findings: Findings,
@@ -1394,9 +1494,11 @@ def check(
     controller_fmu: Path,
 ) -> list[CheckRun]:
     """Co-simulate the design against the plant FMU on the check's runs. A step run passes
-    if it does not diverge, its error over its last 10 % stays within :data:`STEP_TARGET`
-    of the step and ``u`` within the limits; the sine if its error over its last period
-    (after the transient) stays within :data:`SINE_TARGET` of its amplitude."""
+    if it does not diverge and its error over its last 10 % stays within :data:`STEP_TARGET`
+    of the step; the sine if its error over its last period (after the transient) stays
+    within :data:`SINE_TARGET` of its amplitude; the step and the sine, moreover, if ``u``
+    sits at its limit on at most :data:`SATURATION_TARGET` of the samples where the
+    reference moves (``saturated_ratio``, printed for every run)."""
     from mtn_fmu.cosim import CosimulationError, cosimulate
 
     values = design.values()
@@ -1432,11 +1534,11 @@ def check(
         }
         failures = []
         if name == "sine":
-            period = max(1, round(2.0 * math.pi / plan.omega / findings.sample_time))
-            judged = error[max(plan.transient, len(error) - period) :]
+            judged = judged_part(error, plan, findings.sample_time)
             metrics["tracking_error"] = float(np.max(judged))
             metrics["tracking_ratio"] = metrics["tracking_error"] / plan.amplitude
             metrics["omega"] = plan.omega
+            metrics["omega_target"] = plan.target
             if not metrics["tracking_ratio"] <= SINE_TARGET:
                 failures.append(
                     f"sine error {metrics['tracking_error']:.3g} > {SINE_TARGET:.0%} of its "
@@ -1451,8 +1553,18 @@ def check(
                     f"error after settling {settled:.3g} > {STEP_TARGET:.0%} of the step "
                     f"{design.y_step:.3g}"
                 )
-        if metrics["u_min"] < request.u_min or metrics["u_max"] > request.u_max:
-            failures.append("u outside its limits")
+        window = (
+            judged_part(u, plan, findings.sample_time)
+            if name == "sine"
+            else u[: _move_samples(design, findings)]
+        )
+        clipped = (window <= request.u_min) | (window >= request.u_max)
+        metrics["saturated_ratio"] = float(np.mean(clipped)) if len(window) else 0.0
+        if name in SATURATION_JUDGED and not metrics["saturated_ratio"] <= SATURATION_TARGET:
+            failures.append(
+                f"u at its limit on {metrics['saturated_ratio']:.1%} of the samples "
+                f"> {SATURATION_TARGET:.0%} (the command leaves the input range)"
+            )
         out.append(CheckRun(name, not failures, tuple(failures), metrics, None, result.data))
     return out
 
@@ -1568,23 +1680,35 @@ class TuneResult:
             lines.append(f"  {omega:.4g} rad/s failed: {', '.join(failed)}")
         lines.append(
             f"check (targets: step error after settling <= {STEP_TARGET:.0%} of the step, "
-            f"sine error after its transient <= {SINE_TARGET:.0%} of its amplitude):"
+            f"sine error after its transient <= {SINE_TARGET:.0%} of its amplitude, u at its "
+            f"limit on <= {SATURATION_TARGET:.0%} of the step's move and the sine's period):"
         )
         for c in self.checks:
             m = c.metrics
             if not m:
                 figures = ""
             elif c.name == "sine":
+                slowed = m["omega"] < m.get("omega_target", m["omega"]) * (1.0 - 1e-9)
                 figures = (
-                    f"at {m['omega']:.4g} rad/s: error {m['tracking_error']:.3g} = "
-                    f"{m['tracking_ratio']:.2%} of the amplitude"
+                    f"at {m['omega']:.4g} rad/s"
+                    + (
+                        f" ({m['omega'] / m['omega_target']:.2f} of the plant's time scale "
+                        f"{m['omega_target']:.4g} rad/s: the input range cannot drive it "
+                        "faster)"
+                        if slowed
+                        else ""
+                    )
+                    + f": error {m['tracking_error']:.3g} = {m['tracking_ratio']:.2%} of "
+                    "the amplitude"
                 )
             else:
                 figures = f"error after settling {m['settled_ratio']:.2%} of the step"
             if m:
                 figures += (
-                    f", u in [{m['u_min']:.4g}, {m['u_max']:.4g}], 1/B_n "
-                    f"{m['inv_b_ratio']:.3f} of the prior"
+                    f", u in [{m['u_min']:.4g}, {m['u_max']:.4g}], at its limit "
+                    f"{m['saturated_ratio']:.1%}"
+                    + (f" (<= {SATURATION_TARGET:.0%})" if c.name in SATURATION_JUDGED else "")
+                    + f", 1/B_n {m['inv_b_ratio']:.3f} of the prior"
                 )
             verdict = "ok" if c.passed else "FAILED: " + "; ".join(c.failures)
             lines.append(f"  {c.name:24s} {verdict}  {figures}")
@@ -1765,8 +1889,8 @@ def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
 
 
 def _check_lengths(result: TuneResult) -> list[str]:
-    """``step_time``, ``sine_time``, ``sine_omega`` of the check, as TOML lines (what
-    ``mtn-fmu margins --parameters`` runs again)."""
+    """``step_time``, ``sine_time``, ``sine_omega``, ``sine_phase`` of the check, as TOML
+    lines (what ``mtn-fmu margins --parameters`` runs again)."""
     lines = []
     for c in result.checks:
         if c.trace is None or not len(c.trace):
@@ -1776,4 +1900,5 @@ def _check_lengths(result: TuneResult) -> list[str]:
         elif c.name == "sine" and c.metrics:
             lines.append(f"sine_time = {toml_value(float(c.trace['time'][-1]))}")
             lines.append(f"sine_omega = {toml_value(float(c.metrics['omega']))}")
+            lines.append(f"sine_phase = {toml_value(SINE_PHASE)}")
     return lines
