@@ -8,7 +8,7 @@ most of its range, a conical tank whose input gain falls 2.7 times over the move
 input gains span more than 11 decades), with only the connections, the input limits and
 ``--y-step``:
 
-1. :func:`mtn_fmu.tune.tune` (what ``mtn-fmu tune`` runs), timed, writes its parameters file;
+1. :func:`mtn_fmu.commissioning.tune` (what ``mtn-fmu tune`` runs), timed, writes its file;
 2. ``mtn-fmu cosim --parameters FILE`` (:func:`mtn_fmu.cosim.cosimulate` with the file's
    values) runs the check's step;
 3. ``mtn-fmu build --parameters FILE`` builds the controller FMUs with those values as their
@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
+from mtn_fmu.commissioning import TuneRequest, TuneResult, tune, write_tuned_parameters
 from mtn_fmu.cosim import cosimulate
 from mtn_fmu.paper import SCENARIOS
 from mtn_fmu.reference import StepReference
-from mtn_fmu.tune import TuneRequest, TuneResult, tune, write_tuned_parameters
 
 __all__ = [
     "PLANTS",
@@ -319,8 +319,8 @@ def hydraulic_side_by_side(output_dir: str | Path) -> str:
     table; with the RMSE of the tuned design's shaped reference itself (as if ``y`` followed
     it exactly: the shaping's own lag) and the share of samples with ``u`` at its limit."""
     from controller_fmu.native.build import LINUX64, build_native_fmus
-    from mtn_fmu.shaping import TrajectoryShaper
     from mtn_fmu.parameter_file import read_parameter_file
+    from mtn_fmu.shaping import TrajectoryShaper
 
     out = Path(output_dir)
     default_controller, plant = build_native_fmus(out / "fmus_defaults", None, (2,), (LINUX64,))

@@ -54,7 +54,7 @@ def layer(module: str) -> int:
         return 3
     if module.startswith(("mtn_fmu.cosim", "mtn_fmu.studies", "mtn_fmu.commissioning")):
         return 2
-    if module in ("mtn_fmu.build", "mtn_fmu.tune"):
+    if module == "mtn_fmu.build":
         return 2
     if module.startswith(("controller_fmu", "plant_models")):
         return 1

@@ -1,4 +1,4 @@
-"""Commissioning (``mtn_fmu.tune``, ``mtn-fmu tune``): experiments, identification, design,
+"""Commissioning (``mtn_fmu.commissioning``, ``mtn-fmu tune``): experiments, identification, design,
 check, the parameters file, and where it is accepted (cosim, scenario files, build).
 
 The figures pinned are the measured ones (``python -m examples.tune_study`` prints them for
@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 
 from mtn_fmu.cli import main
-from mtn_fmu.parameter_file import read_parameter_file
-from mtn_fmu.tune import (
+from mtn_fmu.commissioning import (
     PlantRunner,
     TuneError,
     TuneInputError,
@@ -26,6 +25,7 @@ from mtn_fmu.tune import (
     tune,
     write_tuned_parameters,
 )
+from mtn_fmu.parameter_file import read_parameter_file
 from plant_models.hydraulic import HydraulicParameters
 
 #: Measured on the hydraulic plant (x86-64, gcc 12): 1/B_n at the end of the x0.5 and x2
@@ -112,7 +112,7 @@ def test_the_saturation_criterion_fails_a_design_that_saturates(tuned, native_fm
     prefilter alone, as the package defaults run) saturates on the step's move, measured
     30 samples of the 667 it covers (4.5 %), and the check fails it although its error
     after settling passes."""
-    from mtn_fmu.tune import SATURATION_TARGET, check
+    from mtn_fmu.commissioning.check import SATURATION_TARGET, check
 
     d = tuned.design
     off = {"reference.max_rate": 0.0, "reference.max_accel": 0.0, "reference.lead": 0}
@@ -154,9 +154,9 @@ def test_an_unstable_plant_with_a_fast_lag(native_fmus, tmp_path):
 
 
 def test_request_and_plant_errors(hydraulic, tmp_path):
-    with pytest.raises(TuneInputError, match="below --u-max"):
+    with pytest.raises(TuneInputError, match="u_min must be below u_max"):
         TuneRequest(hydraulic, u_min=1.0, u_max=-1.0)
-    with pytest.raises(TuneInputError, match="--order must be"):
+    with pytest.raises(TuneInputError, match="order must be"):
         TuneRequest(hydraulic, order=9)
     with pytest.raises(TuneInputError, match="FMU not found"):
         PlantRunner(TuneRequest(tmp_path / "none.fmu"), 1e-4).dispose()
@@ -207,14 +207,14 @@ def test_limits_that_cannot_hold_the_output(tuned):
     plant and the limits, not an unusable input), saying what to change."""
     import dataclasses
 
-    from mtn_fmu.tune import design
+    from mtn_fmu.commissioning.design import design
 
     f = dataclasses.replace(tuned.findings, chain=(-169.0, *tuned.findings.chain[1:]))
     request = TuneRequest(tuned.request.plant_fmu, u_min=-1e-5, u_max=1e-5, y_step=1.0)
-    with pytest.raises(TuneError, match=r"cannot hold the output 1 away from 0.*--y-step"):
+    with pytest.raises(TuneError, match=r"cannot hold the output 1 away from 0.*y_step"):
         design(f, request)
     unstable = dataclasses.replace(tuned.findings, poles=(complex(1e3, 0),))
-    with pytest.raises(TuneError, match=r"unstable pole at \+1e\+03.*--sample-time"):
+    with pytest.raises(TuneError, match=r"unstable pole at \+1e\+03.*sample_time"):
         design(unstable, tuned.request)
 
 
@@ -388,20 +388,34 @@ def test_margins_of_a_commissioned_plant(tmp_path):
 
 
 def test_an_internal_failure_exits_1(hydraulic, tmp_path, monkeypatch):
-    """A failure inside tune that is not the user's input (an invalid value the design rules
-    made, say) exits 1 saying so, not 2 with a parameter message."""
-    import mtn_fmu.tune
+    """An invalid value that the design rules made (not the user's input) exits 1 saying
+    the design rules made it, not 2 with a parameter message as if the user had."""
+    import mtn_fmu.commissioning.design as design_module
 
-    def broken(*args, **kwargs):
-        raise ValueError("scaling.u_scale must be a finite number > 0, got 0.0")
-
-    monkeypatch.setattr(mtn_fmu.tune, "tune", broken)
+    # a rule that makes an observer bandwidth of 0: MTNParameters refuses it as it would the
+    # user's value
+    monkeypatch.setattr(design_module, "_observer_bandwidth", lambda findings, omega: 0.0)
     code, _, err = _cli(
-        "tune", "--plant", str(hydraulic), "--u-min", "0", "--u-max", "5",
+        "tune", "--plant", str(hydraulic), "--u-min", "-5", "--u-max", "5", "--y-step", "1",
         "--output", str(tmp_path / "x.toml"),
     )  # fmt: skip
-    assert code == 1 and "internal failure (ValueError)" in err
+    assert code == 1 and "the design rules gave an invalid controller" in err
+    assert "differentiator.bandwidth must be a finite number > 0, got 0.0" in err
     assert not (tmp_path / "x.toml").exists()
+
+
+def test_the_cli_names_its_options_where_the_library_names_fields():
+    """The library's messages name the request's fields; the CLI its options."""
+    from mtn_fmu.cli.commands import _tune_flags
+
+    assert _tune_flags("u_min must be below u_max, got 1, -1") == (
+        "--u-min must be below --u-max, got 1, -1"
+    )
+    assert _tune_flags("ask for a smaller y_step or a shorter sample_time") == (
+        "ask for a smaller --y-step or a shorter --sample-time"
+    )
+    assert _tune_flags("order must be an integer in 1..5") == "--order must be an integer in 1..5"
+    assert _tune_flags("the relative order was found") == "the relative order was found"
 
 
 # --------------------------------------------------------------------------------------
@@ -604,9 +618,9 @@ def test_the_prefilters_sampling_bias(n, w, h):
     of their sum ``C w^-3 + D w^m``)."""
     import math
 
+    from mtn_fmu.commissioning.design import prefilter_bandwidth, prefilter_errors
     from mtn_fmu.controller import MTNController
     from mtn_fmu.parameters import ControllerStructure, MTNParameters
-    from mtn_fmu.tune import prefilter_bandwidth, prefilter_errors
 
     omega, amplitude = 12.5 if n == 3 else 3.0, 0.4
     lam = (150.0**2, 300.0) if n == 3 else (150.0,)

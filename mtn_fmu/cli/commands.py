@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import sys
 import tempfile
 import zipfile
@@ -25,6 +26,13 @@ from controller_fmu.native.build import (
     select_platforms,
 )
 from controller_fmu.variables import parameter_values, parameters_from_file_values
+from mtn_fmu.commissioning import (
+    TuneError,
+    TuneInputError,
+    TuneRequest,
+    tune,
+    write_tuned_parameters,
+)
 from mtn_fmu.cosim import CosimulationError, cosimulate
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp
@@ -37,7 +45,6 @@ from mtn_fmu.studies.margins import MarginSpec, plant_constants, run_margins, tu
 from mtn_fmu.studies.regress import run_regression
 from mtn_fmu.studies.scenario import Connections, load_scenario
 from mtn_fmu.studies.sweep import run_sweep
-from mtn_fmu.tune import TuneError, TuneInputError, TuneRequest, tune, write_tuned_parameters
 from plant_models.c_plants import build_example_plants
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -533,6 +540,15 @@ def cmd_margins(args: argparse.Namespace) -> int:
     return EXIT_OK if result.passed else EXIT_FAILED
 
 
+#: The request's fields as the library's messages name them, and their options.
+_TUNE_FIELDS = re.compile(r"\b(u_min|u_max|y_step|sample_time)\b|^(bandwidth|order)(?= must)")
+
+
+def _tune_flags(message: str) -> str:
+    """A commissioning message in the terms of ``mtn-fmu tune``: ``u_min`` -> ``--u-min``."""
+    return _TUNE_FIELDS.sub(lambda m: "--" + m.group(0).replace("_", "-"), message)
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
 
     (output, feedback), *more = _parse_connections(args.feedback, {"y": "y"}).items()
@@ -554,12 +570,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
         )
         result = tune(request, progress=lambda text: print(text, file=sys.stderr))
     except TuneInputError as exc:
-        raise UsageError(str(exc)) from exc
+        raise UsageError(_tune_flags(str(exc))) from exc
     except TuneError as exc:
-        print(f"mtn-fmu tune: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    except (ValueError, RuntimeError, ArithmeticError) as exc:  # not the user's input
-        print(f"mtn-fmu tune: internal failure ({type(exc).__name__}): {exc}", file=sys.stderr)
+        print(f"mtn-fmu tune: {_tune_flags(str(exc))}", file=sys.stderr)
         return EXIT_FAILED
     print(result.report())
     if args.plot:

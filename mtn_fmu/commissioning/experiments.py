@@ -1,0 +1,357 @@
+"""The experiments on the plant (:func:`identify`): a run at the rest input (noise and
+drift); a step test that finds the plant's time scale (held until the output settles; the
+cap is a number of samples, a slow plant is sampled longer); doublets sized by it, around
+the rest for an integrating or unstable plant, at two points of the move (reached by a
+ramped input) for one that settles; then :mod:`~mtn_fmu.commissioning.identification` on
+what they measured."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mtn_fmu.commissioning.identification import (
+    Findings,
+    OperatingPoint,
+    StepTest,
+    _chain_response,
+    _doublet,
+    _fit_all,
+    _fit_chain,
+    _lag,
+    _noise_std,
+    _poles,
+)
+from mtn_fmu.commissioning.plant import (
+    PlantRunner,
+)
+from mtn_fmu.commissioning.request import (
+    DOUBLET,
+    TuneError,
+    TuneRequest,
+)
+
+__all__ = [
+    "AGREEMENT",
+    "MAX_SAMPLES",
+    "REST_SAMPLES",
+    "SETTLED",
+    "SampleTimeTooShortError",
+    "identify",
+]
+
+
+#: The longest experiment [samples] and the agreement of two successive ones that ends them.
+MAX_SAMPLES = 200_000
+AGREEMENT = 0.05
+
+#: The rest run [samples]: the output's noise and drift.
+REST_SAMPLES = 256
+
+#: A settled output moves by less than this fraction of its change over the last third.
+SETTLED = 0.02
+
+
+class SampleTimeTooShortError(Exception):
+    """The plant does not settle within :data:`MAX_SAMPLES`: a longer sample time is needed."""
+
+
+def _step_test(
+    runner: PlantRunner,
+    request: TuneRequest,
+    y0: float,
+    noise: float,
+    amplitude: float,
+    limit: float,
+) -> StepTest:
+    """Hold ``u_rest + amplitude`` from the initial state until the output settles (moves by
+    less than :data:`SETTLED` of its change over the last third of the run, the change well
+    above the noise), leaves ``limit`` away from ``y0``, or the run reaches
+    :data:`MAX_SAMPLES`."""
+    h = runner.h
+
+    def stop(k: int, y: NDArray[np.float64]) -> bool:
+        d = y - y0
+        if not np.all(np.isfinite(d)) or abs(d[-1]) > limit:
+            return True
+        if k < 256 or not abs(d[-1]) > 20.0 * noise:
+            return False
+        tail = d[2 * k // 3 :]
+        return float(np.max(tail) - np.min(tail)) < SETTLED * abs(d[-1])
+
+    y = runner.run(np.full(MAX_SAMPLES, request.u_rest + amplitude), stop)
+    d = y - y0
+    finite = d[np.isfinite(d)]
+    k = len(finite) - 1
+    change = float(finite[-1]) if k > 0 else 0.0
+    tail = finite[2 * k // 3 :] if k >= 256 else finite
+    settled = (
+        k >= 256
+        and abs(change) > 20.0 * noise
+        and abs(change) <= limit
+        and float(np.max(tail) - np.min(tail)) < SETTLED * abs(change)
+    )
+    if settled:
+        final = float(np.mean(finite[5 * k // 6 :]))
+        rise = h * float(np.argmax(np.abs(finite) >= 0.63 * abs(final)))
+        outside = np.nonzero(np.abs(finite - final) > 0.05 * abs(final))[0]
+        settle = h * float(outside[-1] + 1) if len(outside) else h
+        return StepTest(amplitude, True, final, max(rise, h), max(settle, rise, h), k * h, finite)
+    reach = 0.5 * min(limit, float(np.max(np.abs(finite)))) if k > 0 else 0.0
+    rise = h * float(np.argmax(np.abs(finite) >= reach)) if reach > 0 else k * h
+    return StepTest(amplitude, False, change, max(rise, h), k * h, k * h, finite)
+
+
+def _refine(
+    fit: tuple[int, tuple[float, ...], float, dict[int, float]],
+    d: NDArray[np.float64],
+    v: NDArray[np.float64],
+    count: int,
+    h: float,
+    fixed_order: bool,
+) -> tuple[int, tuple[float, ...], float, dict[int, float]]:
+    """The fitted chain form made usable: a stable real pole faster than the observer can
+    follow (0.25 / h) is a lag the loop need not model (one integrator less: the relative
+    degree at the loop's time scale); an unstable pole too slow to have shown in the
+    experiment is the static term a_1 left undetermined (fitted without it instead)."""
+    order, chain, gain, errors = fit
+    errors = dict(errors)
+    poles = _poles(chain)
+    lam = 4.0 / (count * h)
+    while not fixed_order and order > 1 and _lag(poles) > 0.25 / h:
+        order -= 1
+        chain, gain, errors[order] = _fit_chain(d, v, order, h, lam)
+        poles = _poles(chain)
+    length = len(v) * h
+    if any(0 < p.real < 0.2 / length for p in poles):
+        chain, gain, errors[order] = _fit_chain(d, v, order, h, lam, False)
+    return order, chain, gain, errors
+
+
+def _doublets(
+    runner: PlantRunner,
+    request: TuneRequest,
+    u_op: float,
+    lead_in: NDArray[np.float64] | None,
+    amplitude: float,
+    limit: float,
+    orders: Sequence[int],
+    first: int,
+    longest: int,
+    noise: float,
+) -> tuple[Any, ...] | None:
+    """Doublets ``+a, -a`` of ``count`` samples each then ``u_op`` for ``4 count``, after
+    the input ``lead_in`` (from rest to ``u_op``; ``None``: none); ``count`` doubles from
+    ``first`` up to ``longest`` while the response (the difference from a run at ``u_op``
+    alone) stays within ``limit``; without a step to size them by, until two successive
+    experiments agree. The last one within that, as ``(base, v, d, count, fit)``, or ``None``."""
+    h = runner.h
+    count = first
+    lead = 0 if lead_in is None else len(lead_in)
+    base_all = None
+    if lead_in is not None:
+        base_all = runner.run(np.concatenate([lead_in, np.full(6 * longest, u_op)]))
+    chosen: tuple[Any, ...] | None = None
+    previous: tuple[Any, ...] | None = None
+    while count <= longest:
+        total = 6 * count
+        v = _doublet(count, amplitude, total)
+        if base_all is not None:
+            base = base_all[lead : lead + total + 1]
+            y = runner.run(np.concatenate([lead_in, u_op + v]))[lead:]
+        else:
+            base = runner.run(np.full(total, u_op))
+            y = runner.run(u_op + v)
+        if len(y) < len(base):  # refused part way: treated as leaving the range
+            break
+        d = y - base
+        if not np.all(np.isfinite(d)) or float(np.max(np.abs(d))) > limit:
+            break  # as large as it may get: the last one that was not is the experiment
+        peak = float(np.max(np.abs(d)))
+        if peak > 20.0 * noise and np.any(d):
+            fit = _fit_all(d, v, orders, h, 4.0 / (count * h))
+            current = (base, v, d, count, fit)
+            chosen = current
+            # without a step to size them by, two experiments that agree end the series;
+            # with one, the largest within the limit is taken (the response then reaches
+            # the speeds of a step, where a friction's slope at rest no longer rules)
+            if previous is not None and request.y_step is None:
+                _, _, gain_a, err_a = previous[4]
+                order, _, gain_b, err_b = fit
+                agree = previous[4][0] == order and abs(gain_b / gain_a - 1.0) < AGREEMENT
+                if agree and err_a[previous[4][0]] < 0.05 and err_b[order] < 0.05:
+                    break
+            previous = current
+        count *= 2
+    return chosen
+
+
+def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
+    """Experiments and the identified chain form (see the module docstring).
+
+    1. A run at the rest input: the output's noise and drift.
+    2. The **step test** (:func:`_step_test`): a step of :data:`DOUBLET` of the input's
+       room on its larger side (a one-sided range: into it), held until the output settles;
+       its rise time is the plant's time scale, and every later experiment is sized by it.
+       Without ``--y-step`` the move is derived here: for a plant that settles, the change
+       that a step of 80 % of the room holds, halved (or the first step's change if that
+       one does not settle); it is never below 1000 times the noise.
+    3. **Doublets** (:func:`_doublets`), ``+a, -a`` for ``T`` each, then ``4 T`` at the held
+       input; ``T`` doubles from the sample time until the response (the difference from a
+       run at the held input alone: what drifts cancels, to first order) reaches a quarter
+       of the move (half, around rest), or two experiments agree, up to twice the settling
+       time (four times the rise time, around rest). A plant that settles is identified at
+       **two points of the move**, a quarter and three quarters of the way, each reached by
+       holding the input the step test's static gain says for it for 1.5 settling times
+       (secant: the second from the first); the model of the design is their geometric mean
+       in ``B_n`` and mean in ``a_i``, the report gives the spread. An integrating or
+       unstable plant (it does not settle) is identified around its rest.
+
+    Every input stays inside ``[u_min, u_max]``: the runner clips, and the amplitudes fit
+    the room around the held input.
+
+    Raises
+    ------
+    TuneError
+        The plant does not respond to the doublets (no gain, or only noise).
+    SampleTimeTooShortError
+        The step test does not settle, and the output has not moved half its limit, within
+        :data:`MAX_SAMPLES` (a longer sample time is needed).
+    """
+    h = runner.h
+    u0 = request.u_rest
+    span = request.u_max - request.u_min
+    rest = runner.run(np.full(REST_SAMPLES, u0))
+    noise = _noise_std(rest)
+    y0 = float(rest[0])
+    orders = [request.order] if request.order is not None else [1, 2, 3, 4]
+    up, down = request.u_max - u0, u0 - request.u_min
+    room = max(up, down)
+    direction = 1.0 if up >= down else -1.0
+    move = request.y_step
+    limit = 2.0 * move if move is not None else math.inf
+    test = _step_test(runner, request, y0, noise, direction * DOUBLET * room, limit)
+    if (
+        not test.settled
+        and test.length >= MAX_SAMPLES * h
+        and not (abs(test.change) >= 0.5 * limit)
+    ):
+        if math.isinf(limit) and abs(test.change) > 20.0 * noise:
+            pass  # moving steadily without a limit to reach: integrating, sized by the run
+        else:
+            raise SampleTimeTooShortError(test.length)
+    derived = move is None
+    if derived and test.settled:
+        big = _step_test(runner, request, y0, noise, direction * 0.8 * room, math.inf)
+        held = big.change if big.settled else test.change
+        move = max(0.5 * abs(held), 1000.0 * noise)
+    holding: list[tuple[float, float]] = []
+    if abs(float(rest[-1]) - y0) <= max(20.0 * noise, 1e-9 * max(1.0, abs(y0))):
+        holding.append((y0, u0))
+    points: list[OperatingPoint] = []
+    chosen_first: tuple[Any, ...] | None = None
+    if test.settled and move is not None:
+        gain = test.static_gain or 1.0
+        # to each point: a ramp over one settling time (no overshoot past it, over the top
+        # of a gravity arm), then 1.5 settling times held
+        ramp = max(32, math.ceil(test.settle_time / h))
+        hold = max(64, math.ceil(1.5 * test.settle_time / h))
+        first = max(4, 2 ** math.floor(math.log2(max(test.rise_time / (8.0 * h), 1.0))))
+        longest = max(
+            first, min((MAX_SAMPLES - ramp - hold) // 6, math.ceil(2.0 * test.settle_time / h))
+        )
+        margin = 0.1 * span
+        found_all = []
+        for fraction in (0.25, 0.75):
+            target = y0 + fraction * move
+            u_op = u0 + (target - y0) / gain
+            u_op = min(max(u_op, request.u_min + margin), request.u_max - margin)
+            amplitude = min(
+                DOUBLET * span / 2.0, 0.8 * (u_op - request.u_min), 0.8 * (request.u_max - u_op)
+            )
+            lead_in = np.concatenate([np.linspace(u0, u_op, ramp), np.full(hold, u_op)])
+            found = _doublets(
+                runner, request, u_op, lead_in, amplitude, 0.25 * move, orders, first, longest,
+                noise,
+            )  # fmt: skip
+            if found is None:
+                raise TuneError(
+                    f"the plant does not respond to input doublets of {amplitude:g} around "
+                    f"u = {u_op:.4g} above its noise ({noise:.3g})"
+                )
+            found_all.append((u_op, amplitude, found))
+        # one relative degree for the plant: the lowest that a point found
+        common = min(found[4][0] for _, _, found in found_all)
+        for u_op, amplitude, (base, v, d, count, fit) in found_all:
+            if fit[0] != common:
+                lam = 4.0 / (count * h)
+                chain_c, gain_c, error_c = _fit_chain(d, v, common, h, lam)
+                fit = (common, chain_c, gain_c, {**fit[3], common: error_c})
+            order, chain, b, errors = _refine(
+                fit, d, v, count, h, bool(points) or request.order is not None
+            )
+            common = order
+            points.append(
+                OperatingPoint(
+                    float(base[0]), u_op, order, b, chain, _poles(chain), errors[order],
+                    (amplitude, count * h),
+                )
+            )  # fmt: skip
+            holding.append((float(base[-1]), u_op))
+            if chosen_first is None:
+                chosen_first = (base, v, d, count, (order, chain, b, errors))
+    else:
+        amplitude = DOUBLET * span / 2.0
+        amplitude = min(amplitude, 0.8 * up, 0.8 * down) if min(up, down) > 0 else amplitude
+        longest = max(4, min(MAX_SAMPLES // 6, math.ceil(4.0 * test.rise_time / h)))
+        half = 0.5 * move if move is not None else math.inf
+        found = _doublets(runner, request, u0, None, amplitude, half, orders, 4, longest, noise)
+        if found is None:
+            raise TuneError(
+                f"the plant does not respond to input doublets of {amplitude:g} above its noise "
+                f"({noise:.3g}) before its output leaves half the step"
+            )
+        base, v, d, count, fit = found
+        order, chain, b, errors = _refine(fit, d, v, count, h, request.order is not None)
+        points.append(
+            OperatingPoint(
+                y0, u0, order, b, chain, _poles(chain), errors[order], (amplitude, count * h)
+            )
+        )
+        chosen_first = (base, v, d, count, (order, chain, b, errors))
+    base, v, d, count, (order, chain, gain, errors) = chosen_first
+    if len(points) > 1:
+        gains = [p.input_gain for p in points]
+        if all(g > 0 for g in gains):
+            gain = float(math.exp(np.mean(np.log(gains))))
+        chain = tuple(float(c) for c in np.mean([p.chain for p in points], axis=0))
+    if not (math.isfinite(gain) and gain != 0):
+        raise TuneError(f"the identified input gain is {gain!r}")
+    return Findings(
+        sample_time=h,
+        y0=y0,
+        u_rest=u0,
+        order=order,
+        input_gain=gain,
+        chain=chain,
+        poles=_poles(chain),
+        noise_std=noise,
+        fit_error=errors,
+        doublet=(points[0].doublet[0], count * h),
+        restore=runner.restore,
+        runs=runner.instances if runner.restore == "instance" else runner.runs,
+        doublet_input=v,
+        response=d,
+        model_response=_chain_response(chain, gain, v, h),
+        step_test=test,
+        move=move,
+        move_derived=derived and move is not None,
+        points=tuple(points),
+        holding=tuple(holding),
+        input_span=runner.applied,
+        experiment_time=runner.samples * h,
+    )

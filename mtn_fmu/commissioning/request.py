@@ -1,0 +1,117 @@
+"""What the user gives (:class:`TuneRequest`: the plant FMU, the connections, the input
+range, optional wishes), the design constants every step shares, and the commissioning
+errors: :class:`TuneInputError` (the user's input) and :class:`TuneError` (the plant could
+not be commissioned). Messages name the request's fields (``u_min``, ``y_step``); the CLI
+turns them into its options."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from mtn_fmu.errors import InputError, RunError
+from mtn_fmu.parameters import ParameterValue
+
+__all__ = [
+    "DEFAULT_BANDWIDTH",
+    "DOUBLET",
+    "SAMPLE_RATIO",
+    "UNSTABLE_MARGIN",
+    "TuneError",
+    "TuneInputError",
+    "TuneRequest",
+]
+
+
+#: The loop bandwidth the package defaults are tuned for on the paper's plant (the error
+#: poles); every rate of the design scales with it (:mod:`mtn_fmu.commissioning.design`).
+DEFAULT_BANDWIDTH = 150.0
+
+#: ``omega_c h`` of the defaults (150 rad/s at 0.1 ms): the observer's poles are then at
+#: ``exp(-0.25)``, 16.7 times the loop bandwidth; a larger ``omega_c h`` is not designed.
+SAMPLE_RATIO = 0.015
+
+#: How many times its fastest unstable pole a loop must be to hold an unstable plant.
+UNSTABLE_MARGIN = 3.0
+
+#: The doublet's amplitude, a fraction of the input range: large enough to move a plant
+#: against its static friction, small enough to stay near the initial state.
+DOUBLET = 0.3
+
+
+class TuneInputError(InputError):
+    """Unusable input: a missing or refusing FMU, an unknown variable, limits that cannot
+    hold the output (the CLI exits 2)."""
+
+
+class TuneError(RunError):
+    """The plant could not be commissioned: the experiments did not identify it, or no
+    design is possible within its limits (the CLI exits 1)."""
+
+
+@dataclass(frozen=True)
+class TuneRequest:
+    """What the user gives: the plant, the connections, the limits, optional wishes.
+
+    Attributes
+    ----------
+    plant_fmu : Path
+        An FMI 2.0 or 3.0 co-simulation FMU.
+    output, input : str
+        The plant output fed back as ``y`` and the plant input ``u`` drives.
+    u_min, u_max : float
+        The input range; every experiment and the design stay within it.
+    y_step : float, optional
+        The size of the reference steps to design and check for (in the output's unit);
+        default: the largest the input range allows at the chosen bandwidth, halved.
+    bandwidth : float, optional
+        The wanted loop bandwidth ``omega_c`` [rad/s]; default: the largest allowed.
+    sample_time : float, optional
+        The controller's sample time (and communication step); default: the plant FMU's
+        ``DefaultExperiment`` step size, or smaller if the plant's unstable poles need it.
+    order : int, optional
+        The relative degree ``n``; default: found by the experiments.
+    plant_parameters : tuple of (name, value)
+        Start values for the plant FMU (the plant as it will be run).
+    """
+
+    plant_fmu: Path
+    output: str = "y"
+    input: str = "u"
+    u_min: float = -1.0
+    u_max: float = 1.0
+    y_step: float | None = None
+    bandwidth: float | None = None
+    sample_time: float | None = None
+    order: int | None = None
+    plant_parameters: tuple[tuple[str, ParameterValue], ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "plant_fmu", Path(self.plant_fmu))
+        object.__setattr__(self, "plant_parameters", tuple(self.plant_parameters))
+
+        def need(ok: bool, text: str) -> None:
+            if not ok:
+                raise TuneInputError(text)
+
+        need(
+            all(math.isfinite(v) for v in (self.u_min, self.u_max)) and self.u_min < self.u_max,
+            f"u_min must be below u_max, both finite, got {self.u_min!r}, {self.u_max!r}",
+        )
+        for name in ("y_step", "bandwidth", "sample_time"):
+            v = getattr(self, name)
+            need(
+                v is None or (math.isfinite(v) and v > 0),
+                f"{name} must be a finite number > 0, got {v!r}",
+            )
+        need(
+            self.order is None or (isinstance(self.order, int) and 1 <= self.order <= 5),
+            f"order must be an integer in 1..5, got {self.order!r}",
+        )
+        need(bool(self.output) and bool(self.input), "the connections must name variables")
+
+    @property
+    def u_rest(self) -> float:
+        """The input at rest for the experiments: 0 if the range holds it, else its middle."""
+        return 0.0 if self.u_min <= 0.0 <= self.u_max else 0.5 * (self.u_min + self.u_max)
