@@ -10,8 +10,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from controller_fmu.build import build_all
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop
+from mtn_fmu.build import build_all
 from mtn_fmu.cosim import cosimulate
 from plant_models import HydraulicServo
 

@@ -2,7 +2,7 @@
 
 1. Time per communication step of the controller FMU through FMPy (preallocated ctypes
    arrays: set ``y``, ``y_ref``; ``doStep``; get ``u``), native (FMI 2.0 and 3.0) beside
-   the Python FMU of :func:`controller_fmu.build.build_all`. Target: native >= 10x faster.
+   the Python FMU of :func:`mtn_fmu.build.build_all`. Target: native >= 10x faster.
 2. Wall time of the 10 s step scenario (100 001 communication points of 0.1 ms) with both
    native FMUs: through :func:`mtn_fmu.cosim.cosimulate` with its native loop (FMI 2.0 and
    3.0) and its Python loop, a minimal FMPy loop (FMI 2.0 and 3.0), FMPy's container FMU,
@@ -36,9 +36,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from controller_fmu.build import build_all
-from controller_fmu.native.build import build_native_fmus
+from controller_fmu.native.toolchain import LINUX64, ToolchainMissingError, compile_host
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop, tracking_metrics
+from mtn_fmu.build import build_all, build_native_fmus
 from mtn_fmu.cosim import cosimulate
 from plant_models import HydraulicServo
 
@@ -268,7 +268,6 @@ def host_loop(native: dict[tuple[str, str], Path], folder: Path) -> float | None
     or None without a C compiler."""
     import subprocess
 
-    from controller_fmu.native.build import LINUX64, ToolchainMissingError, compile_host
     from controller_fmu.native.host_loop import host_arguments, parse_host_output
 
     try:

@@ -26,9 +26,10 @@ from pathlib import Path
 
 from fmpy import extract
 
-from controller_fmu.native.build import LINUX64, WIN64, Platform, build_native_fmus, compile_host
 from controller_fmu.native.host_loop import HostReport, host_arguments, parse_host_output
+from controller_fmu.native.toolchain import LINUX64, WIN64, Platform, compile_host
 from controller_fmu.native.wine import WineSession, wine_session
+from mtn_fmu.build import build_native_fmus
 from mtn_fmu.presets import PRESETS, preset
 
 PROBE = Path(__file__).resolve().parent / "libm_probe.c"

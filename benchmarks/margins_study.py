@@ -18,8 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from controller_fmu.native.build import LINUX64, build_native_fmus
+from controller_fmu.native.toolchain import LINUX64
 from controller_fmu.variables import parameter_values
+from mtn_fmu.build import build_native_fmus
 from mtn_fmu.presets import preset
 from mtn_fmu.studies.margins import GROUPS, MarginRow, MarginsResult, run_margins
 

@@ -7,7 +7,7 @@ the CPU, on NumPy's SIMD dispatch and on the libm. The spread between two CPUs c
 reached from one machine, but the variants here move the same last bits:
 
 * the native FMUs built with other compiler settings (``BUILD_VARIANTS`` of
-  ``controller_fmu/native/build.py``: gcc -O0/-O3, -march=native, FMA contraction, clang,
+  ``controller_fmu/native/toolchain.py``: gcc -O0/-O3, -march=native, FMA contraction, clang,
   clang -O3 -march=native with FMA);
 * the Python side with other kernels (``OPENBLAS_CORETYPE`` Prescott, Haswell, Zen, SkylakeX;
   ``NPY_DISABLE_CPU_FEATURES`` without NumPy's X86_V3/V4 dispatch);
@@ -41,7 +41,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from agreement import SPREAD_LOG_ENV, TOLERANCES  # noqa: E402
 
-from controller_fmu.native.build import BUILD_VARIANT_ENV, BUILD_VARIANTS  # noqa: E402
+from controller_fmu.native.toolchain import BUILD_VARIANT_ENV, BUILD_VARIANTS  # noqa: E402
 
 #: The agreement tests: every test that calls ``assert_agrees``.
 AGREEMENT_TESTS = ("tests/test_native_fmu.py",)

@@ -1,4 +1,8 @@
-"""Build the project's FMUs: ``MTNController.fmu`` and ``HydraulicServo.fmu``."""
+"""Build the controller's Python FMU, ``MTNController.fmu``, and write a variable table as
+Markdown.
+
+Every FMU of the project, the plant's too, is built by :mod:`mtn_fmu.build`.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +12,7 @@ from controller_fmu.export import FmuSpec, package_fmu
 from controller_fmu.variables import controller_spec
 from mtn_fmu.parameters import ControllerStructure, MTNParameters
 
-__all__ = [
-    "build_all",
-    "build_controller_fmu",
-    "build_plant_fmu",
-    "variable_docs",
-    "variable_table_markdown",
-]
+__all__ = ["build_controller_fmu", "variable_table_markdown"]
 
 
 def build_controller_fmu(
@@ -25,23 +23,6 @@ def build_controller_fmu(
     """Write ``MTNController.fmu`` (FMI 2.0 CS) for ``structure`` into ``output_dir``, with
     ``params`` as the parameters' start values (default: the package defaults)."""
     return package_fmu(controller_spec(structure, params), Path(output_dir))
-
-
-def build_plant_fmu(output_dir: str | Path = "dist") -> Path:
-    """Write ``HydraulicServo.fmu`` (FMI 2.0 CS) into ``output_dir``."""
-    from plant_models.hydraulic_fmu import plant_spec
-
-    return package_fmu(plant_spec(), Path(output_dir))
-
-
-def build_all(
-    output_dir: str | Path = "dist",
-    structure: ControllerStructure | None = None,
-    params: MTNParameters | None = None,
-) -> list[Path]:
-    """Every FMU the project makes, in ``output_dir`` (the controller's start values
-    ``params``)."""
-    return [build_controller_fmu(output_dir, structure, params), build_plant_fmu(output_dir)]
 
 
 def variable_table_markdown(spec: FmuSpec) -> str:
@@ -57,19 +38,3 @@ def variable_table_markdown(spec: FmuSpec) -> str:
             f"| {v.description} |"
         )
     return "\n".join(rows)
-
-
-def variable_docs() -> str:
-    """``docs/fmu-variables.md``: both FMUs' variables, generated from their tables."""
-    from plant_models.hydraulic_fmu import plant_spec
-
-    parts = [
-        "# FMU variables",
-        "",
-        "Generated from the variable tables (`mtn-fmu docs`); do not edit by hand.",
-        "Value references are the row numbers, from 0.",
-    ]
-    for spec in (controller_spec(), plant_spec()):
-        parts += ["", f"## {spec.model_identifier}", "", spec.description, ""]
-        parts.append(variable_table_markdown(spec))
-    return "\n".join(parts) + "\n"

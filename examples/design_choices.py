@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from controller_fmu.native.build import LINUX64, build_native_fmus
+from controller_fmu.native.toolchain import LINUX64
+from mtn_fmu.build import build_native_fmus
 from mtn_fmu.cosim import CosimulationError, cosimulate
 from mtn_fmu.parameters import ControllerStructure
 from mtn_fmu.reference import StepReference

@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from controller_fmu.build import build_all
-from controller_fmu.native.build import LINUX64, build_native_fmus
+from controller_fmu.native.toolchain import LINUX64
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop, tracking_metrics
+from mtn_fmu.build import build_all, build_native_fmus
 from mtn_fmu.cosim import cosimulate
 from mtn_fmu.cosim.libcosim import cosimulate_libcosim, libcosim_version
 from mtn_fmu.metrics import TrackingMetrics

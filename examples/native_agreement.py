@@ -224,7 +224,8 @@ def python_loop(scenario: str, preset_name: str = "default") -> ClosedLoopResult
 def build_preset_fmus(folder: Path, preset_name: str = "default") -> dict[tuple[str, int], Path]:
     """The four native FMUs (Linux binaries) with the preset's structure and start values:
     ``{(model identifier, FMI version): path}``."""
-    from controller_fmu.native.build import LINUX64, build_native_fmus
+    from controller_fmu.native.toolchain import LINUX64
+    from mtn_fmu.build import build_native_fmus
 
     chosen = preset(preset_name)
     params = None if preset_name == "default" else chosen.parameters()

@@ -28,8 +28,9 @@ from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
-from controller_fmu.build import build_controller_fmu, build_plant_fmu
+from controller_fmu.build import build_controller_fmu
 from controller_fmu.variables import parameter_values
+from mtn_fmu.build import build_plant_fmu
 from mtn_fmu.cosim import CosimulationResult, cosimulate
 from mtn_fmu.metrics import TrackingMetrics
 from mtn_fmu.paper import APPROXIMATORS, PAPER_TABLES, PAPER_TUNING, SCENARIOS, Scenario, Tuning

@@ -53,7 +53,8 @@ def _row(label: str, y: np.ndarray, r: np.ndarray, inv_b: float | None) -> tuple
 
 def rows() -> list[tuple]:
     """``(scenario, RMSE, MAE, MAPE %, final error, identified/true 1/B_n)`` of each run."""
-    from controller_fmu.native.build import LINUX64, build_native_fmus
+    from controller_fmu.native.toolchain import LINUX64
+    from mtn_fmu.build import build_native_fmus
     from mtn_fmu.cosim import cosimulate
 
     true_inv_b = 1.0 / HydraulicParameters().f23

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controller_fmu.build import build_all
+from mtn_fmu.build import build_all
 from mtn_fmu.parameters import APPROXIMATORS, ControllerStructure
 from mtn_fmu.studies.scenario import load_scenario
 from mtn_fmu.studies.sweep import SweepResult, run_sweep

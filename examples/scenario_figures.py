@@ -295,7 +295,8 @@ def verdict_table(found: Sequence[Measured]) -> str:
 
 def run_study(ci: bool) -> list[Measured]:
     """:func:`measure` of the shipped scenarios (or their CI variants), every change."""
-    from controller_fmu.native.build import LINUX64, build_native_fmus
+    from controller_fmu.native.toolchain import LINUX64
+    from mtn_fmu.build import build_native_fmus
 
     with tempfile.TemporaryDirectory(prefix="scenario_figures_") as tmp:
         controller, plant = build_native_fmus(Path(tmp) / "native", None, (2,), (LINUX64,))

@@ -112,11 +112,13 @@ NEW_PLANTS = ("thermal_oven", "gravity_arm", "conical_tank")
 
 def build_plants(folder: Path) -> dict[str, Path]:
     """Every plant FMU of the study, built into ``folder``."""
-    from controller_fmu.native.build import LINUX64, build_native_fmu, plant_model
+    from controller_fmu.native.build import build_native_fmu
+    from controller_fmu.native.toolchain import LINUX64
     from plant_models.c_plants import build_example_plant
+    from plant_models.hydraulic_fmu import native_plant_model
     from tests.fmus.build_c_plant import build_c_plant_fmu
 
-    out = {"hydraulic": build_native_fmu(plant_model(), folder, 2, platforms=(LINUX64,))}
+    out = {"hydraulic": build_native_fmu(native_plant_model(), folder, 2, platforms=(LINUX64,))}
     out["servo_c"] = build_c_plant_fmu(folder)
     for name in ("motor_link", "n2_nonlinear", "pendulum_motor", *NEW_PLANTS):
         out[name] = build_example_plant(name, folder)
@@ -184,8 +186,9 @@ def run_study(
 ) -> list[StudyRow]:
     """Tune, cosimulate with the file, build with the file and run it plainly: the plants
     ``keys`` of :data:`PLANTS` (every one by default)."""
-    from controller_fmu.native.build import LINUX64, build_native_fmus
+    from controller_fmu.native.toolchain import LINUX64
     from controller_fmu.variables import parameters_from_file_values
+    from mtn_fmu.build import build_native_fmus
     from mtn_fmu.parameter_file import read_parameter_file
 
     out = Path(output_dir)
@@ -316,7 +319,8 @@ def hydraulic_side_by_side(output_dir: str | Path) -> str:
     """The paper's two scenarios on the hydraulic plant (native FMUs): the package defaults
     (hand-tuned for it) and the design ``tune`` made (its FMU built with the tuned start
     values, run with none set), as a Markdown table."""
-    from controller_fmu.native.build import LINUX64, build_native_fmus
+    from controller_fmu.native.toolchain import LINUX64
+    from mtn_fmu.build import build_native_fmus
 
     out = Path(output_dir)
     default_controller, plant = build_native_fmus(out / "fmus_defaults", None, (2,), (LINUX64,))

@@ -30,6 +30,7 @@ from pathlib import Path
 from types import MappingProxyType
 from xml.etree import ElementTree
 
+from controller_fmu.native.toolchain import compile_library, fmi_headers
 from mtn_fmu.errors import InputError, RunError
 from plant_models.manipulator import ManipulatorParameters
 
@@ -407,8 +408,6 @@ def build_c_fmu(source_dir: str | Path, dest_dir: str | Path, compiler: str | No
         Not on Linux, no C compiler, the FMI headers missing, or the compilation failed
         (the message carries the compiler's command line and stderr).
     """
-    from controller_fmu.native.build import compile_library, fmi_headers
-
     if sys.platform != "linux":
         raise RunError("the example plant FMUs are built for linux64 only")
     source_dir, dest_dir = Path(source_dir), Path(dest_dir)

@@ -1,4 +1,5 @@
-"""``HydraulicServo.fmu``: the plant (53) as an FMI 2.0 co-simulation slave.
+"""``HydraulicServo.fmu``: the plant (53) as an FMI 2.0 co-simulation slave, and the table of
+its native twin (:func:`native_plant_model`, C99 in ``controller_fmu/native/src/plant``).
 
 Input ``u``; outputs ``y`` (= ``x[1]``, piston displacement) and ``x[1]``..``x[3]``;
 the physical constants of :class:`~plant_models.HydraulicParameters` as parameters with
@@ -16,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from controller_fmu.export import DefaultExperimentSpec, FmuSpec, FmuVariable
+from controller_fmu.native.generate import NativeModel
 
 # PythonFMU finds the slave class by the text "class <Name>(Fmi2Slave):" in this file.
 from controller_fmu.slave_base import TableSlave as Fmi2Slave
@@ -113,6 +115,18 @@ def plant_spec(options: dict[str, Any] | None = None) -> FmuSpec:
         slave_module="plant_models.hydraulic_fmu",
         experiment=DefaultExperimentSpec(0.0, 10.0, 1e-4),
     )
+
+
+def native_plant_model() -> NativeModel:
+    """The native hydraulic plant (53): the table of :func:`plant_spec`, compiled from the
+    C model ``plant`` of :data:`controller_fmu.native.generate.SOURCE_DIR`."""
+    spec = plant_spec()
+    spec = dataclasses.replace(
+        spec,
+        description=spec.description + "; native C99 implementation (no Python needed)",
+        build_options={**spec.build_options, "implementation": "native-c99"},
+    )
+    return NativeModel(spec=spec, directory="plant", constants={}, families=("x", "x0"))
 
 
 class HydraulicServoSlave(Fmi2Slave):

@@ -80,7 +80,7 @@ def hydraulic_sine():
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory):
     """``(controller_fmu, plant_fmu)`` built once per session with the default structure."""
-    from controller_fmu.build import build_all
+    from mtn_fmu.build import build_all
 
     controller, plant = build_all(tmp_path_factory.mktemp("dist"))
     return controller, plant
@@ -114,7 +114,7 @@ def native_fmus(tmp_path_factory) -> dict[tuple[str, int], Path]:
     """The four native FMUs, ``{(model identifier, FMI version): path}``: the release build
     with every platform whose compiler is here (``linux64``, and ``win64`` with MinGW-w64),
     or the sanitised FMUs in the folder ``$MTN_FMU_SANITIZED_NATIVE`` when it is set."""
-    from controller_fmu.native.build import build_native_fmus
+    from mtn_fmu.build import build_native_fmus
 
     folder = os.environ.get(SANITIZED_NATIVE)
     if folder:
@@ -136,12 +136,14 @@ def native_unzipped(native_fmus, tmp_path_factory) -> dict[tuple[str, int], Path
 @pytest.fixture(scope="session")
 def sanitized_native_fmus(tmp_path_factory) -> dict[tuple[str, int], Path]:
     """The four native FMUs built with ASan and UBSan (clang); skipped without clang."""
-    from controller_fmu.native.build import build_native_fmu, controller_model, plant_model
+    from controller_fmu.native.build import build_native_fmu, controller_model
+    from plant_models.hydraulic_fmu import native_plant_model
 
     if shutil.which("clang") is None:
         pytest.skip("clang is not installed (.ci/run installs clang and libclang-rt-14-dev)")
     folder = tmp_path_factory.mktemp("sanitized")
-    jobs = [(model, version) for version in (2, 3) for model in (controller_model(), plant_model())]
+    models = (controller_model(), native_plant_model())
+    jobs = [(model, version) for version in (2, 3) for model in models]
     with ThreadPoolExecutor(max_workers=2) as pool:  # two compilers at a time
         paths = pool.map(lambda job: build_native_fmu(job[0], folder, job[1], sanitize=True), jobs)
         return _by_key(list(paths))

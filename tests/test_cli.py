@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from controller_fmu.native.build import select_platforms
+from controller_fmu.native.toolchain import select_platforms
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop
 from mtn_fmu.cli import main
 from mtn_fmu.cosim import cosimulate

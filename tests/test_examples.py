@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from controller_fmu.native.toolchain import LINUX64
 from examples import hydraulic_step
+from mtn_fmu.build import build_native_fmus
 
 
 def test_hydraulic_step_example(tmp_path, capsys):
@@ -94,7 +96,6 @@ def test_tune_study_commissions_all_eight_plants(tmp_path):
 def test_design_choices_each_undone(native_fmus, tmp_path):
     """``examples/design_choices.py`` (the README's departures table), the 1 s runs: each
     choice of the defaults against the change that undoes it, measured."""
-    from controller_fmu.native.build import LINUX64, build_native_fmus
     from examples import design_choices as dc
     from mtn_fmu.parameters import ControllerStructure
 

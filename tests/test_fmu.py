@@ -26,6 +26,7 @@ from mtn_fmu import (
     StepReference,
     simulate_closed_loop,
 )
+from mtn_fmu.build import variable_docs
 from mtn_fmu.cosim import cosimulate
 from plant_models import HydraulicServo
 from plant_models.hydraulic_fmu import HydraulicServoSlave, plant_spec
@@ -371,8 +372,6 @@ def test_fmu_runs_from_its_bundled_core(built_fmus):
 
 
 def test_variable_docs_are_generated_from_the_tables():
-    from controller_fmu.build import variable_docs
-
     committed = Path(__file__).resolve().parent.parent / "docs" / "fmu-variables.md"
     assert committed.read_text("utf-8") == variable_docs(), "run: mtn-fmu docs"
 

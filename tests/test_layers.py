@@ -9,7 +9,8 @@ Layers, lowest first (the README's Layout table):
 1. the FMU plumbing: ``controller_fmu`` (the variable tables, the FMU writer, the Python
    slaves, the native build) and ``plant_models`` (the plants and their FMUs);
 2. the tools that drive FMUs: ``mtn_fmu.cosim`` (loader, runner, masters),
-   ``mtn_fmu.studies``, ``mtn_fmu.commissioning``, ``mtn_fmu.build``;
+   ``mtn_fmu.studies``, ``mtn_fmu.commissioning``, ``mtn_fmu.build`` (every FMU the project
+   makes), ``mtn_fmu.fuzz`` (every native FMU's fuzzers), ``mtn_fmu.tune``;
 3. the command line, ``mtn_fmu.cli``.
 """
 
@@ -24,9 +25,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("mtn_fmu", "controller_fmu", "plant_models")
-
-#: The core's modules (``mtn_fmu.<name>``, no subpackage) in a fresh interpreter.
-CORE_MODULES = sorted(p.stem for p in (ROOT / "mtn_fmu").glob("*.py") if p.stem != "__init__")
 
 #: Longest module allowed without a reason in its docstring.
 MAX_LINES = 700
@@ -54,12 +52,20 @@ def layer(module: str) -> int:
         return 3
     if module.startswith(("mtn_fmu.cosim", "mtn_fmu.studies", "mtn_fmu.commissioning")):
         return 2
-    if module in ("mtn_fmu.build", "mtn_fmu.tune"):
+    if module in ("mtn_fmu.build", "mtn_fmu.fuzz", "mtn_fmu.tune"):
         return 2
     if module.startswith(("controller_fmu", "plant_models")):
         return 1
     assert module == "mtn_fmu" or module.count(".") == 1, module
     return 0
+
+
+#: The core's modules (``mtn_fmu.<name>`` of layer 0, no subpackage) in a fresh interpreter.
+CORE_MODULES = sorted(
+    p.stem
+    for p in (ROOT / "mtn_fmu").glob("*.py")
+    if p.stem != "__init__" and layer(f"mtn_fmu.{p.stem}") == 0
+)
 
 
 def package(module: str) -> str:

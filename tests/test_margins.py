@@ -17,8 +17,10 @@ import numpy as np
 import pytest
 from agreement import assert_agrees
 
+from controller_fmu.native.toolchain import LINUX64
 from controller_fmu.variables import parameter_values
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop
+from mtn_fmu.build import build_native_fmus
 from mtn_fmu.cli import main
 from mtn_fmu.cosim import cosimulate
 from mtn_fmu.presets import PRESETS, preset
@@ -89,7 +91,6 @@ def test_the_short_study_meets_every_target(quick):
 def test_version_0_1s_defaults_miss_the_targets(fmus, tmp_path):
     """The defaults of version 0.1 (Levant's observer, the gradient law, t = 3) on the same
     short study: the mass halved diverges, and so do noise std 1e-4 and 3 samples of delay."""
-    from controller_fmu.native.build import LINUX64, build_native_fmus
 
     legacy = preset("levant-v0.1")
     controller, plant = build_native_fmus(tmp_path, legacy.structure, (2,), (LINUX64,))

@@ -62,20 +62,17 @@ from fmpy.validation import validate_fmu
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from controller_fmu.native.build import (
+from controller_fmu.native.build import build_native_fmu, controller_model, native_fmu_name
+from controller_fmu.native.generate import SOURCE_DIR
+from controller_fmu.native.host_loop import host_arguments, parse_host_output
+from controller_fmu.native.toolchain import (
     LINUX64,
     SANITIZER_FLAGS,
-    SOURCE_DIR,
     ToolchainMissingError,
     asan_runtime,
-    build_native_fmu,
     compile_host,
     compile_library,
-    controller_model,
-    main,
-    native_fmu_name,
 )
-from controller_fmu.native.host_loop import host_arguments, parse_host_output
 from controller_fmu.variables import coarse_step_message, controller_spec, parameters_from_values
 from mtn_fmu import (
     ControllerStructure,
@@ -84,6 +81,7 @@ from mtn_fmu import (
     StepReference,
     simulate_closed_loop,
 )
+from mtn_fmu.build import main
 from mtn_fmu.controller import ControllerState
 from mtn_fmu.cosim import cosimulate
 from mtn_fmu.errors import ControllerDivergedError

@@ -38,7 +38,6 @@ import numpy as np
 import pytest
 from conftest import SANITIZED_NATIVE
 
-from controller_fmu.native.build import asan_runtime
 from controller_fmu.native.fuzz import (
     CORPUS_DIR,
     TARGETS,
@@ -48,13 +47,15 @@ from controller_fmu.native.fuzz import (
     run_fuzzer,
     seed_programs,
 )
+from controller_fmu.native.toolchain import asan_runtime
 from controller_fmu.variables import coarse_step_message
 from mtn_fmu import MTNController
 from mtn_fmu.controller import ControllerState
+from mtn_fmu.fuzz import fuzz_targets
 
 HOSTILE = Path(__file__).resolve().parent / "hostile_host.py"
-#: Seconds each of the four fuzzers runs in the suite (``python -m
-#: controller_fmu.native.fuzz --seconds 600`` runs them longer).
+#: Seconds each of the four fuzzers runs in the suite (``python -m mtn_fmu.fuzz --seconds
+#: 600`` runs them longer).
 FUZZ_SECONDS = 7
 KINDS = ("truncated", "flipped", "random", "extended")
 NATIVE = [(i, v) for i in ("MTNController", "HydraulicServo") for v in (2, 3)]
@@ -311,7 +312,8 @@ def fuzzers(tmp_path_factory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("fuzzers")
     try:
         with ThreadPoolExecutor(max_workers=2) as pool:
-            built = list(pool.map(lambda target: build_fuzzer(target, folder), TARGETS))
+            targets = fuzz_targets()
+            built = list(pool.map(lambda t: build_fuzzer(*targets[t], folder), TARGETS))
     except RuntimeError as exc:
         if "need clang" in str(exc):
             pytest.skip(str(exc))

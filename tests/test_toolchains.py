@@ -16,6 +16,8 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
+from mtn_fmu.build import build_all
+
 H = 1e-4  # the default sample_time
 
 
@@ -404,7 +406,6 @@ def ssp_run(native_fmus, tmp_path_factory):
     import os
     import shutil
 
-    from controller_fmu.build import build_all
     from mtn_fmu.cli import main
 
     folder = tmp_path_factory.mktemp("ssp")
@@ -538,7 +539,7 @@ def _run(command: list[str], cwd: Path):
     [
         (
             "controller_fmu/native/README.md",
-            "python -m controller_fmu.native.build --output-dir dist",
+            "python -m mtn_fmu.build --output-dir dist",
             [
                 "MTNController-native-fmi2.fmu",
                 "MTNController-native-fmi3.fmu",
@@ -548,7 +549,7 @@ def _run(command: list[str], cwd: Path):
         ),
         (
             "controller_fmu/native/README.md",
-            "python -m controller_fmu.native.build -n 2 -t 4 --fmi-version 3",
+            "python -m mtn_fmu.build -n 2 -t 4 --fmi-version 3",
             ["MTNController-native-fmi3.fmu", "HydraulicServo-native-fmi3.fmu"],
         ),
     ],

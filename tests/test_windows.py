@@ -39,17 +39,17 @@ from agreement import assert_agrees
 from fmpy.validation import validate_fmu
 from tools import missing, require_program
 
-from controller_fmu.native.build import (
+from controller_fmu.native.host_loop import HostReport, host_arguments, parse_host_output
+from controller_fmu.native.toolchain import (
     LINUX64,
     WIN64,
     ToolchainMissingError,
     compile_host,
     fmi_headers,
-    main,
 )
-from controller_fmu.native.host_loop import HostReport, host_arguments, parse_host_output
 from controller_fmu.native.wine import WineUnavailableError, wine_session
 from mtn_fmu import StepReference
+from mtn_fmu.build import main
 from mtn_fmu.cosim import cosimulate
 from mtn_fmu.paper import PAPER_TABLES, SCENARIOS
 

@@ -2,7 +2,7 @@
 
 One fuzzer per native FMU: the controller and the plant, FMI 2.0 and FMI 3.0
 (:data:`TARGETS`). Each is the harness ``fuzzing/fuzz_fmu.c`` linked with the FMU's own sources
-(as :func:`controller_fmu.native.build.prepare_sources` lays them out, with the real
+(as :func:`controller_fmu.native.generate.prepare_sources` lays them out, with the real
 instantiation token) and built by clang with ``-fsanitize=fuzzer,address,undefined``. The
 harness reads its input as a program of FMI calls (see its header comment): call sequences
 in any order, hostile values and strings, and serialised states corrupted with and without
@@ -13,33 +13,27 @@ a valid checksum.
 * ``fuzzing/regressions/<target>/``: every input that once crashed a build, replayed by the
   tests (:func:`replay`): what the fuzzer finds becomes a regression test.
 
-Run ``python -m controller_fmu.native.fuzz --seconds 600`` (see :func:`main`): every target
-in turn, one job at a time, for the given time each; new corpus entries go to
-``out/fuzz/<target>/corpus``, crashing inputs to ``out/fuzz/<target>/``. The test suite
+The fuzzers are built from a :class:`~controller_fmu.native.generate.NativeModel`
+(:func:`build_fuzzer`); the project's, the plant's among them, are put together by
+:mod:`mtn_fmu.fuzz` (``plant_models`` is not imported here). Run ``python -m mtn_fmu.fuzz
+--seconds 600`` (see :func:`mtn_fmu.fuzz.main`): every target in turn, one job at a time, for
+the given time each; new corpus entries go to ``out/fuzz/<target>/corpus``, crashing inputs
+to ``out/fuzz/<target>/``. The test suite
 runs each target for a few seconds (``tests/test_native_robustness.py``).
 """
 
 from __future__ import annotations
 
-import argparse
 import re
 import subprocess
-import sys
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from controller_fmu.native.build import (
-    NativeModel,
-    compile_library,
-    controller_model,
-    fmi_headers,
-    plant_model,
-    prepare_sources,
-    sanitizer_compiler,
-)
-from mtn_fmu.errors import InputError, RunError
+from controller_fmu.native.generate import NativeModel, prepare_sources
+from controller_fmu.native.toolchain import compile_library, fmi_headers, sanitizer_compiler
+from mtn_fmu.errors import RunError
 
 __all__ = [
     "CORPUS_DIR",
@@ -49,7 +43,7 @@ __all__ = [
     "TARGETS",
     "FuzzRun",
     "build_fuzzer",
-    "main",
+    "fuzz_target",
     "regression_inputs",
     "replay",
     "run_fuzzer",
@@ -73,7 +67,7 @@ TARGETS: dict[str, tuple[str, int]] = {
     "plant-fmi3": ("plant", 3),
 }
 
-#: Added to the release :data:`~controller_fmu.native.build.CFLAGS` (less ``-shared`` and
+#: Added to the release :data:`~controller_fmu.native.toolchain.CFLAGS` (less ``-shared`` and
 #: ``-fPIC``: an executable): libFuzzer's main and coverage, ASan and UBSan; every report
 #: aborts.
 FUZZ_FLAGS: tuple[str, ...] = (
@@ -88,19 +82,25 @@ FUZZ_FLAGS: tuple[str, ...] = (
 _LIBFUZZER_OPTIONS = ("-max_len=4096", "-timeout=20", "-detect_leaks=1", "-print_final_stats=1")
 
 
-def _model(name: str) -> NativeModel:
-    return plant_model() if name == "plant" else controller_model()
+def fuzz_target(model: NativeModel, fmi_version: int) -> str:
+    """The name of the fuzzer of ``model`` and FMI ``fmi_version``, e.g. ``plant-fmi2`` (a key
+    of :data:`TARGETS` for the project's models)."""
+    return f"{model.directory}-fmi{fmi_version}"
 
 
-def build_fuzzer(target: str, output_dir: str | Path, compiler: str | None = None) -> Path:
-    """Compile the fuzzer of one target.
+def build_fuzzer(
+    model: NativeModel, fmi_version: int, output_dir: str | Path, compiler: str | None = None
+) -> Path:
+    """Compile the fuzzer of one native FMU.
 
     Parameters
     ----------
-    target : str
-        A key of :data:`TARGETS`.
+    model : NativeModel
+        The FMU's model (for the project's :data:`TARGETS`: ``mtn_fmu.fuzz.fuzz_targets``).
+    fmi_version : {2, 3}
+        Its FMI version.
     output_dir : path
-        Where to write the executable (named after the target).
+        Where to write the executable (``fuzz-<target>``, :func:`fuzz_target`).
     compiler : str, optional
         clang (default: the one on ``PATH``).
 
@@ -114,17 +114,15 @@ def build_fuzzer(target: str, output_dir: str | Path, compiler: str | None = Non
     RuntimeError
         No clang, or the compilation failed (with the command and its stderr).
     """
-    if target not in TARGETS:
-        raise InputError(f"unknown fuzz target {target!r}; one of {', '.join(TARGETS)}")
-    model_name, version = TARGETS[target]
+    target = fuzz_target(model, fmi_version)
     cc = compiler or sanitizer_compiler()
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     exe = output_dir / f"fuzz-{target}"
     with tempfile.TemporaryDirectory(prefix="mtn_fuzz_") as tmp:
         work = Path(tmp)
-        _, sources = prepare_sources(_model(model_name), version, work)
-        flags = [*FUZZ_FLAGS, f"-DFUZZ_FMI_VERSION={version}"]
+        _, sources = prepare_sources(model, fmi_version, work)
+        flags = [*FUZZ_FLAGS, f"-DFUZZ_FMI_VERSION={fmi_version}"]
         try:
             compile_library(
                 [HARNESS, *sources], [work, fmi_headers()], exe, cc, flags, shared=False
@@ -353,55 +351,3 @@ def write_seeds(root: str | Path = CORPUS_DIR) -> list[Path]:
             path.write_bytes(data)
             written.append(path)
     return written
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m controller_fmu.native.fuzz``: build the fuzzers and run each in turn.
-
-    Options: ``--seconds`` per target (default 60), ``--target`` (repeatable; default all of
-    :data:`TARGETS`), ``--work-dir`` (default ``out/fuzz``: the executables, each target's
-    growing corpus and its crashing inputs), ``--write-seeds`` (rewrite the committed seed
-    corpus and stop). One fuzzing job at a time. Prints one line per target (inputs run,
-    crashes); exit code 0 when every target ran clean, 1 otherwise (the report on stderr),
-    2 when the fuzzers cannot be built.
-    """
-    parser = argparse.ArgumentParser(
-        prog="python -m controller_fmu.native.fuzz",
-        description="Fuzz the native FMUs (libFuzzer + ASan + UBSan), one target at a time.",
-    )
-    parser.add_argument("--seconds", type=float, default=60.0, help="per target (default 60)")
-    parser.add_argument("--target", action="append", choices=sorted(TARGETS))
-    parser.add_argument("--work-dir", type=Path, default=Path("out") / "fuzz")
-    parser.add_argument(
-        "--write-seeds", action="store_true", help="rewrite fuzzing/corpus/ and stop"
-    )
-    args = parser.parse_args(argv)
-    if args.write_seeds:
-        for path in write_seeds():
-            print(path)
-        return 0
-    failed = False
-    for target in args.target or list(TARGETS):
-        folder = args.work_dir / target
-        try:
-            exe = build_fuzzer(target, folder)
-        except (RuntimeError, OSError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        again = replay(exe, regression_inputs(target))
-        run = run_fuzzer(exe, args.seconds, folder / "corpus", folder, [CORPUS_DIR / target])
-        ok = run.clean and again.returncode == 0
-        print(
-            f"{target}: {run.runs} inputs "
-            + (f"in {args.seconds:g} s, " if run.clean else "before the finding, ")
-            + f"{len(regression_inputs(target))} regression inputs replayed, "
-            + ("clean" if ok else f"FAILED ({len(run.crashes)} crashing inputs in {folder})")
-        )
-        if not ok:
-            failed = True
-            print(again.output + run.output, file=sys.stderr)
-    return 1 if failed else 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

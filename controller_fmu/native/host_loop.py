@@ -15,7 +15,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from controller_fmu.native.build import Platform
+from controller_fmu.native.toolchain import Platform
 from mtn_fmu.errors import InputError
 from mtn_fmu.metrics import TrackingMetrics
 

@@ -26,7 +26,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from controller_fmu.native.build import add_platforms_option
+from controller_fmu.native.toolchain import add_platforms_option
 from mtn_fmu import __version__
 from mtn_fmu.cli.commands import (
     EXIT_FAILED,

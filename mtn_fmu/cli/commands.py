@@ -15,16 +15,10 @@ from xml.etree import ElementTree
 from fmpy.util import write_csv
 from fmpy.validation import validate_fmu
 
-from controller_fmu.build import build_all, variable_docs
-from controller_fmu.native.build import (
-    LINUX64,
-    build_native_fmu,
-    build_native_fmus,
-    controller_model,
-    platform_report,
-    select_platforms,
-)
+from controller_fmu.native.build import build_native_fmu, controller_model
+from controller_fmu.native.toolchain import LINUX64, platform_report, select_platforms
 from controller_fmu.variables import parameter_values, parameters_from_file_values
+from mtn_fmu.build import build_all, build_native_fmus, variable_docs
 from mtn_fmu.cosim import CosimulationError, cosimulate
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp

@@ -9,7 +9,7 @@ delay, quantisation, drive scale) as the Python loop, so the two give the same n
 bit for bit on one machine (``tests/test_native_loop.py``).
 
 The library is compiled on first use with the flags of the native FMUs
-(:func:`controller_fmu.native.build.compile_loop_library`) and cached, keyed by its source
+(:func:`controller_fmu.native.toolchain.compile_loop_library`) and cached, keyed by its source
 and flags, in ``$MTN_FMU_CACHE`` (default ``$XDG_CACHE_HOME/mtn-fmu``, i.e.
 ``~/.cache/mtn-fmu``); ``mtn-fmu build`` compiles it too. Each process (a sweep's worker,
 a Dask worker on another machine) loads it itself, compiling it when its cache has none.
@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from controller_fmu.native.build import (
+from controller_fmu.native.toolchain import (
     LINUX64,
     LOOP_SOURCE,
     WIN64,
@@ -155,7 +155,7 @@ def cache_dir() -> Path:
 
 
 def _host_platform() -> Any:
-    """The :class:`~controller_fmu.native.build.Platform` of this process."""
+    """The :class:`~controller_fmu.native.toolchain.Platform` of this process."""
     if sys.platform.startswith("linux"):
         return LINUX64
     if sys.platform == "win32":

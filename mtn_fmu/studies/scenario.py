@@ -28,7 +28,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter1d
 
-from controller_fmu.build import build_controller_fmu, build_plant_fmu
+from controller_fmu.build import build_controller_fmu
+from mtn_fmu.build import build_plant_fmu
 from mtn_fmu.cosim import cosimulate
 from mtn_fmu.errors import InputError
 from mtn_fmu.metrics import tracking_metrics

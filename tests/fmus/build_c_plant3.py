@@ -12,6 +12,8 @@ import tempfile
 import zipfile
 from pathlib import Path
 
+from controller_fmu.native.toolchain import LINUX64, compile_library, fmi_headers
+
 __all__ = ["SOURCE_DIR", "build_c_plant3_fmu"]
 
 SOURCE_DIR = Path(__file__).resolve().parent / "servo_plant_fmi3"
@@ -23,10 +25,9 @@ def build_c_plant3_fmu(dest_dir: Path) -> Path:
 
     Raises
     ------
-    controller_fmu.native.build.ToolchainMissingError, RuntimeError
+    controller_fmu.native.toolchain.ToolchainMissingError, RuntimeError
         No C compiler for Linux x86-64, or the compilation failed.
     """
-    from controller_fmu.native.build import LINUX64, compile_library, fmi_headers
 
     dest_dir = Path(dest_dir)
     dest_dir.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,7 @@
  *             controller get (the row k of ctrl_rows)
  *             k < steps: plant set (drive_scale * ctrl_rows[k][drive]); plant doStep
  *
- * Built by controller_fmu.native.build.compile_loop_library with the flags of the native
+ * Built by controller_fmu.native.toolchain.compile_loop_library with the flags of the native
  * FMUs (-std=c99 -pedantic -O2 -ffp-contract=off ...), against FMPy's FMI headers.
  */
 #include <math.h>

@@ -21,7 +21,7 @@
  * the STEPS + 1 communication points of [0, STEPS H] against y_ref = 1, MAPE in percent);
  * then "PASSED" and exit code 0 when every check of every loop passed ("FAILED", 1
  * otherwise; 2 for unusable arguments or binaries).
- * Build: controller_fmu.native.build.compile_host, i.e. cc -std=c99 -pedantic -Wall
+ * Build: controller_fmu.native.toolchain.compile_host, i.e. cc -std=c99 -pedantic -Wall
  * -Wextra -Werror -I<fmi headers> fmu_host.c -ldl -lm, or x86_64-w64-mingw32-gcc ... -lm.
  */
 #ifdef _WIN32

@@ -3,7 +3,7 @@
  * (model.c): the variable table, the values of one instance, statuses and messages.
  *
  * The variable table and the value references come from the generated header
- * "variables.h", written by controller_fmu/native/build.py from the same Python table
+ * "variables.h", written by controller_fmu/native/generate.py from the same Python table
  * that describes the Python FMU (controller_fmu.variables.controller_spec or
  * plant_models.hydraulic_fmu.plant_spec): names, types and value references are never
  * typed twice.
