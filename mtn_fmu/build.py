@@ -88,7 +88,7 @@ def build_native_fmus(
     platforms : sequence of Platform, optional
         The binaries in each FMU; default every platform whose compiler is present.
     sanitize : bool
-        Sanitised binaries (see :func:`build_native_fmu`), for tests.
+        Sanitised binaries (see :func:`~controller_fmu.native.build.build_native_fmu`), for tests.
     params : MTNParameters, optional
         The controller parameters' start values (default: the package defaults).
 

@@ -120,15 +120,16 @@ def build_native_fmu(
     fmi_version : {2, 3}
         FMI 2.0 or FMI 3.0 Co-Simulation.
     compiler : str, optional
-        The C compiler of :data:`LINUX64` (default ``cc``; clang when ``sanitize``).
+        The C compiler of :data:`~controller_fmu.native.toolchain.LINUX64` (default ``cc``;
+        clang when ``sanitize``).
     platforms : sequence of Platform, optional
         The binaries to build; default every platform whose compiler is present
-        (:func:`select_platforms`).
+        (:func:`~controller_fmu.native.toolchain.select_platforms`).
     sanitize : bool
         Build the binary with AddressSanitizer and UndefinedBehaviorSanitizer
-        (:data:`SANITIZER_FLAGS`, for tests; :data:`LINUX64` only): the host must preload
-        :func:`asan_runtime`. The same sources, token and model description as the release
-        build.
+        (:data:`~controller_fmu.native.toolchain.SANITIZER_FLAGS`, for tests; ``LINUX64``
+        only): the host must preload :func:`~controller_fmu.native.toolchain.asan_runtime`.
+        The same sources, token and model description as the release build.
 
     Returns
     -------
