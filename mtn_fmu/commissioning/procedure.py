@@ -10,7 +10,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from controller_fmu.native.build import LINUX64, build_native_fmu, controller_model
+from controller_fmu.native.build import build_native_fmu, controller_model
+from controller_fmu.native.toolchain import LINUX64
 from mtn_fmu.commissioning.check import (
     CheckRun,
     check,
