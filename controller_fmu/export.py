@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import uuid
 import zipfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -29,11 +30,13 @@ __all__ = [
     "DefaultExperimentSpec",
     "FmuSpec",
     "FmuVariable",
+    "enumeration_value",
+    "fmi_parameter_values",
     "package_fmu",
     "write_model_description",
 ]
 
-VariableType = Literal["Real", "Integer", "Boolean", "String"]
+VariableType = Literal["Real", "Integer", "Boolean", "String", "Enumeration"]
 
 #: Name of the JSON file in ``resources/`` with the build-time options of an FMU.
 BUILD_CONFIG = "mtn_build.json"
@@ -67,10 +70,30 @@ class FmuVariable:
     #: none (computed in ``doStep``, no direct feedthrough), ``None`` not declared (which
     #: FMI reads as "depends on every input")
     dependencies: tuple[str, ...] | None = None
+    #: Enumerations only: the item names, item ``i + 1`` is ``items[i]`` (FMI
+    #: ``<Item name=.. value=..>``); ``start`` is a name. Set as an integer (FMI 2.0
+    #: ``fmi2SetInteger``, FMI 3.0 ``fmi3SetInt64``).
+    items: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.dependencies is not None and self.causality != "output":
             raise ValueError(f"{self.name}: only an output declares dependencies")
+        if (self.type == "Enumeration") != bool(self.items):
+            raise ValueError(f"{self.name}: an Enumeration, and only it, has items")
+        if self.items and self.start is not None and self.start not in self.items:
+            raise ValueError(f"{self.name}: start {self.start!r} is not one of {self.items}")
+
+    @property
+    def declared_type(self) -> str:
+        """The name of an enumeration's type (``differentiator.kind`` ->
+        ``DifferentiatorKind``); empty for the other types."""
+        if not self.items:
+            return ""
+        return "".join(part.capitalize() for part in re.split(r"[._\[\]]+", self.name) if part)
+
+    def item_values(self) -> tuple[tuple[str, int], ...]:
+        """An enumeration's ``(name, value)`` items: values ``1 .. len(items)``."""
+        return tuple((name, i) for i, name in enumerate(self.items, start=1))
 
     @property
     def initial(self) -> str | None:
@@ -112,9 +135,78 @@ class FmuSpec:
         return {v.name: i for i, v in enumerate(self.variables)}
 
 
+def enumeration_value(name: str, items: Iterable[tuple[str, int]], value: Any) -> int:
+    """The integer of an enumeration item given by its ``name`` or its integer ``value``.
+
+    Parameters
+    ----------
+    name : str
+        The variable (for the message).
+    items : iterable of (str, int)
+        The enumeration's items, ``(name, value)``.
+    value : str or int
+        An item's name (``"levant"``) or value (``2``).
+
+    Raises
+    ------
+    ValueError
+        ``value`` is neither; the message names the allowed items.
+    """
+    table = dict(items)
+    if isinstance(value, str) and value in table:
+        return table[value]
+    if (
+        not isinstance(value, (bool, str))
+        and isinstance(value, (int, float))
+        and value in table.values()
+    ):
+        return int(value)
+    allowed = ", ".join(f"{item!r} ({number})" for item, number in table.items())
+    raise ValueError(
+        f"{name} is an enumeration: {value!r} is not one of its items {allowed} "
+        "(give the name or its integer)"
+    )
+
+
+def fmi_parameter_values(model_description: Any, values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` as an FMU takes them: each enumeration's item name (``"levant"``)
+    replaced by its integer from the FMU's model description, the other values as given.
+
+    The one place where a host (``cosimulate``, libcosim, SSP parameter sets) maps the
+    names of parameter files and scenarios onto an FMU's enumerations.
+
+    Parameters
+    ----------
+    model_description : fmpy.model_description.ModelDescription
+        Of the FMU (FMI 2.0 or 3.0), as :func:`fmpy.read_model_description` reads it.
+    values : mapping
+        ``{variable name: value}``; names not in the FMU are passed through (the caller
+        reports them).
+
+    Raises
+    ------
+    ValueError
+        A value that is not an item of its enumeration (the message names the items).
+    """
+    declared = {
+        v.name: v.declaredType
+        for v in model_description.modelVariables
+        if v.type == "Enumeration" and v.declaredType is not None
+    }
+    out = dict(values)
+    for name, value in values.items():
+        if name in declared:
+            items = ((item.name, int(item.value)) for item in declared[name].items)
+            out[name] = enumeration_value(name, items, value)
+    return out
+
+
 def format_start(var: FmuVariable) -> str:
-    """A ``start`` attribute as FMI writes it (``INF``, ``true``, shortest float repr)."""
+    """A ``start`` attribute as FMI writes it (``INF``, ``true``, shortest float repr; an
+    enumeration's item by its integer)."""
     value = var.start
+    if var.type == "Enumeration":
+        return str(enumeration_value(var.name, var.item_values(), value))
     if var.type == "Real":
         x = float(value)  # type: ignore[arg-type]
         if math.isinf(x):
@@ -158,6 +250,14 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
         defs = SubElement(root, "UnitDefinitions")
         for unit in units:
             SubElement(defs, "Unit", {"name": unit})
+    enumerations = [v for v in spec.variables if v.items]
+    if enumerations:
+        types = SubElement(root, "TypeDefinitions")
+        for var in enumerations:
+            simple = SubElement(types, "SimpleType", {"name": var.declared_type})
+            node = SubElement(simple, "Enumeration")
+            for item, number in var.item_values():
+                SubElement(node, "Item", {"name": item, "value": str(number)})
     cats = SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         SubElement(cats, "Category", {"name": name, "description": text})
@@ -190,6 +290,8 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
             attrs["initial"] = var.initial
         sv = SubElement(mv, "ScalarVariable", attrs)
         type_attrs: dict[str, str] = {}
+        if var.items:
+            type_attrs["declaredType"] = var.declared_type
         if var.start is not None:
             type_attrs["start"] = format_start(var)
         if var.unit:

@@ -32,13 +32,18 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-from controller_fmu.export import BUILD_CONFIG, LOG_CATEGORIES, FmuSpec, FmuVariable
+from controller_fmu.export import BUILD_CONFIG, LOG_CATEGORIES, FmuSpec, FmuVariable, format_start
 
 __all__ = ["TableSlave"]
 
 _PY_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 _PYTHONFMU_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _STATE_TAG = "mtn-fmu-state-2"
+
+
+def _access(var: FmuVariable) -> str:
+    """The type a variable is got and set as: an enumeration as an Integer (FMI 2.0)."""
+    return "Integer" if var.type == "Enumeration" else var.type
 
 
 class TableSlave(Fmi2Slave):
@@ -88,11 +93,17 @@ class TableSlave(Fmi2Slave):
         self.modelName = self.spec.model_identifier
         self.description = self.spec.description
         self.vr = self.spec.value_references()
-        # outputs have no start; until the model computes them they read as zero
+        # outputs have no start; until the model computes them they read as zero; an
+        # enumeration is held (and got and set) as its item's integer
         self.values: list[Any] = [
-            _PY_TYPES[v.type]() if v.start is None else v.start for v in self.spec.variables
+            _PY_TYPES[_access(v)]()
+            if v.start is None
+            else int(format_start(v))
+            if v.items
+            else v.start
+            for v in self.spec.variables
         ]
-        self._kinds = [v.type for v in self.spec.variables]
+        self._kinds = [_access(v) for v in self.spec.variables]
         self._settable = [v.causality in ("input", "parameter") for v in self.spec.variables]
         self._fixed = [v.variability == "fixed" for v in self.spec.variables]
         self._tunable = {i for i, v in enumerate(self.spec.variables) if v.variability == "tunable"}
@@ -107,7 +118,7 @@ class TableSlave(Fmi2Slave):
             self._register(vr, var)
 
     def _register(self, vr: int, var: FmuVariable) -> None:
-        cls = _PYTHONFMU_TYPES[var.type]
+        cls = _PYTHONFMU_TYPES[_access(var)]
         values = self.values
         self.register_variable(
             cls(

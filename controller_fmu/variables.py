@@ -14,7 +14,12 @@ import dataclasses
 import math
 from typing import Any
 
-from controller_fmu.export import DefaultExperimentSpec, FmuSpec, FmuVariable
+from controller_fmu.export import (
+    DefaultExperimentSpec,
+    FmuSpec,
+    FmuVariable,
+    enumeration_value,
+)
 from mtn_fmu.controller import MTNController
 from mtn_fmu.parameters import (
     ControllerStructure,
@@ -159,12 +164,26 @@ def _parameter_variables(
             continue
         if name == "reference.order":
             value = params.reference.order or n + 1
-        # the kind is the default's (a tuned value may be an int where a float is due)
+        # the kind is the default's (a tuned value may be an int where a float is due); a
+        # choice from a fixed set (its field's ``choices``) is an enumeration of its names
         kind = _kind(_DEFAULTS[name])
+        items: tuple[str, ...] = tuple(meta.get("choices", ()))
+        if kind == "String" and items:
+            kind = "Enumeration"
         if kind == "Real":
             value = float(value)
         out.append(
-            FmuVariable(name, kind, "parameter", _variability(name), value, description, unit, name)
+            FmuVariable(
+                name,
+                kind,
+                "parameter",
+                _variability(name),
+                value,
+                description,
+                unit,
+                name,
+                items=items if kind == "Enumeration" else (),
+            )
         )
     return out
 
@@ -230,12 +249,15 @@ def controller_spec(
 
 
 def parameters_from_values(values: dict[str, Any], structure: ControllerStructure) -> MTNParameters:
-    """Build (and so validate) :class:`MTNParameters` from the FMU's parameter values."""
+    """Build (and so validate) :class:`MTNParameters` from the FMU's parameter values (an
+    enumeration's by its integer, as the FMU holds it, or by its item name)."""
     changes: dict[str, Any] = {}
     for var in controller_spec(structure).variables:
         if var.causality != "parameter":
             continue
         value = values[var.name]
+        if var.items:  # the core's choice is the item's name
+            value = var.items[enumeration_value(var.name, var.item_values(), value) - 1]
         if var.name != var.target:  # an element of a vector parameter, in order
             changes[var.target] = (*changes.get(var.target, ()), float(value))
             continue

@@ -36,8 +36,16 @@ __all__ = [
 ]
 
 APPROXIMATORS = ("mtn", "rbf", "bpnn")
+#: The allowed values of each choice parameter, in order. A field lists its set in its
+#: metadata (``choices``), from which the FMU's enumerations are generated (item ``i + 1``
+#: is ``choices[i]``), and ``__post_init__`` validates against the same tuple.
 ESTIMATOR_LAWS = ("gradient", "least_squares")
 DIFFERENTIATORS = ("linear", "levant")
+DIFFERENTIATOR_INPUTS = ("error", "output")
+REFERENCE_MODES = ("filter", "external")
+REFERENCE_STARTS = ("measurement", "reference")
+FILTER_STARTS = ("rest", "zero")
+ZDOT_SOURCES = ("filter", "differentiator")
 
 #: The chain form (7) of the paper's servo-hydraulic plant (53) with its printed data:
 #: ``dz_3/dt = A_3 + B_3 u`` with ``B_3 = f23`` and ``A_3 = a_1 z_1 + a_2 z_2 + a_3 z_3``.
@@ -201,6 +209,7 @@ class DifferentiatorParameters:
         "linear",
         "Observer: 'linear' (discrete-time linear differentiator, all poles at "
         "exp(-bandwidth h)) or 'levant' (the finite-time differentiator (8))",
+        choices=DIFFERENTIATORS,
     )
     bandwidth: float = _param(2500.0, "Pole -omega of the linear differentiator", "rad/s")
     L: float = _param(
@@ -214,13 +223,14 @@ class DifferentiatorParameters:
         "error",
         "What the differentiator differentiates: 'error' (y - x_d, then the known x_d "
         "derivatives are added back) or 'output' (y itself, as printed in (8))",
+        choices=DIFFERENTIATOR_INPUTS,
     )
 
     def __post_init__(self) -> None:
         _choice("differentiator.kind", self.kind, DIFFERENTIATORS)
         _finite_positive("differentiator.bandwidth", self.bandwidth)
         _finite_positive("differentiator.L", self.L)
-        _choice("differentiator.input", self.input, ("error", "output"))
+        _choice("differentiator.input", self.input, DIFFERENTIATOR_INPUTS)
         if self.gains is not None:
             object.__setattr__(self, "gains", tuple(float(g) for g in self.gains))
             for i, g in enumerate(self.gains, start=1):
@@ -235,6 +245,7 @@ class ReferenceParameters:
         "filter",
         "'filter': derivatives from a critically damped prefilter of order n; "
         "'external': the caller supplies y_ref and its n derivatives",
+        choices=REFERENCE_MODES,
     )
     bandwidth: float = _param(400.0, "Pole of the reference prefilter w^n/(s+w)^n", "rad/s")
     order: int | None = _param(
@@ -244,6 +255,7 @@ class ReferenceParameters:
         "measurement",
         "Initial prefilter output: 'measurement' (the first y, no initial error) or "
         "'reference' (the first y_ref)",
+        choices=REFERENCE_STARTS,
     )
     max_rate: float = _param(
         0.0,
@@ -265,9 +277,9 @@ class ReferenceParameters:
     )
 
     def __post_init__(self) -> None:
-        _choice("reference.mode", self.mode, ("filter", "external"))
+        _choice("reference.mode", self.mode, REFERENCE_MODES)
         _finite_positive("reference.bandwidth", self.bandwidth)
-        _choice("reference.start", self.start, ("measurement", "reference"))
+        _choice("reference.start", self.start, REFERENCE_STARTS)
         for name in ("max_rate", "max_accel"):
             value = getattr(self, name)
             _require(
@@ -321,18 +333,20 @@ class FilterParameters:
         "rest",
         "Initial filter states: 'rest' (the first samples, as if at rest before t_0) or "
         "'zero' (as printed after (16); breaks Lemma 1 while the filters settle)",
+        choices=FILTER_STARTS,
     )
     zdot_source: str = _param(
         "filter",
         "Source of d(z_n)/dt in Psi: 'filter' ((z_n - z_n,theta)/theta, (16)) or "
         "'differentiator' (the filtered z_hat_{n+1})",
+        choices=ZDOT_SOURCES,
     )
 
     def __post_init__(self) -> None:
         _finite_positive("filter.theta", self.theta)
         _require(self.order in (1, 2, 3), "filter.order", "must be 1, 2 or 3", self.order)
-        _choice("filter.start", self.start, ("rest", "zero"))
-        _choice("filter.zdot_source", self.zdot_source, ("filter", "differentiator"))
+        _choice("filter.start", self.start, FILTER_STARTS)
+        _choice("filter.zdot_source", self.zdot_source, ZDOT_SOURCES)
 
 
 @dataclass(frozen=True)
@@ -369,6 +383,7 @@ class EstimatorParameters:
         "least_squares",
         "S-part of (43): gradient (the paper's -beta_s S) or least_squares "
         "(-beta_s (P + ridge I)^-1 S)",
+        choices=ESTIMATOR_LAWS,
     )
     ridge: float = _param(
         1e-6, "Weight rho of the prior W_0 in S + rho (W - W_0) (sigma-modification)"

@@ -381,6 +381,7 @@ _C_TYPE = {
     "Integer": "FMU_INTEGER",
     "Boolean": "FMU_BOOLEAN",
     "String": "FMU_STRING",
+    "Enumeration": "FMU_ENUMERATION",
 }
 _C_CAUSALITY = {
     "input": "FMU_INPUT",
@@ -397,7 +398,13 @@ _C_VARIABILITY = {
     "discrete": "FMU_DISCRETE",
     "continuous": "FMU_CONTINUOUS",
 }
-_FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+_FMI3_TYPE = {
+    "Real": "Float64",
+    "Integer": "Int32",
+    "Boolean": "Boolean",
+    "String": "String",
+    "Enumeration": "Enumeration",
+}
 
 #: The independent variable FMI 3.0 requires; value reference: after the table.
 TIME = FmuVariable("time", "Real", "independent", "continuous", None, "Simulation time", "s")
@@ -587,6 +594,16 @@ def variables_header(model: NativeModel, token: str) -> str:
     for base, first, count in _families(model):
         lines.append(f"#define {base}_FIRST {first}")
         lines.append(f"#define {base}_COUNT {count}")
+    # each enumeration's items: their names (for messages) and ITEM_<NAME>_<ITEM> values
+    for var in table:
+        if not var.items:
+            continue
+        base = _c_name(var.name)[len("VR_") :]
+        lines.append("")
+        for item, number in var.item_values():
+            lines.append(f"#define ITEM_{base}_{_c_name(item)[len('VR_') :]} {number}")
+        names_ = ", ".join(_c_string(item) for item in var.items)
+        lines.append(f"static const char *const ITEMS_{base}[{len(var.items)}] = {{{names_}}};")
     lines += ["", "static const FmuVariable MODEL_VARIABLES[N_VARIABLES] = {"]
     for var in table:
         start_real, start_int, start_str = "0.0", "0", "NULL"
@@ -595,11 +612,17 @@ def variables_header(model: NativeModel, token: str) -> str:
                 start_real = _c_real(float(var.start))  # type: ignore[arg-type]
             elif var.type in ("Integer", "Boolean"):
                 start_int = str(int(var.start))  # type: ignore[arg-type]
+            elif var.type == "Enumeration":
+                start_int = format_start(var)
             else:
                 start_str = _c_string(str(var.start))
+        items = (
+            f"{len(var.items)}, ITEMS_{_c_name(var.name)[len('VR_') :]}" if var.items else "0, NULL"
+        )
         lines.append(
             f"    {{{_c_string(var.name)}, {_C_TYPE[var.type]}, {_C_CAUSALITY[var.causality]}, "
-            f"{_C_VARIABILITY[var.variability]}, {start_real}, {start_int}, {start_str}}},"
+            f"{_C_VARIABILITY[var.variability]}, {start_real}, {start_int}, {start_str}, "
+            f"{items}}},"
         )
     lines += ["};", "", "#endif", ""]
     return "\n".join(lines)
@@ -671,6 +694,13 @@ def model_description_fmi3(model: NativeModel, token: str) -> str:
         defs = SubElement(root, "UnitDefinitions")
         for unit in units:
             SubElement(defs, "Unit", {"name": unit})
+    enumerations = [v for v in table if v.items]
+    if enumerations:
+        types = SubElement(root, "TypeDefinitions")
+        for var in enumerations:
+            node = SubElement(types, "EnumerationType", {"name": var.declared_type})
+            for item, number in var.item_values():
+                SubElement(node, "Item", {"name": item, "value": str(number)})
     cats = SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         SubElement(cats, "Category", {"name": name, "description": text.replace("fmi2", "fmi3")})
@@ -697,6 +727,8 @@ def model_description_fmi3(model: NativeModel, token: str) -> str:
         }
         if var.initial is not None:
             attrs["initial"] = var.initial
+        if var.items:
+            attrs["declaredType"] = var.declared_type
         if var.unit:
             attrs["unit"] = var.unit
         if var.start is not None and var.type != "String":

@@ -32,6 +32,8 @@ static void fmi2_log(void *environment, const char *instance_name, FmuStatus sta
 }
 
 #define FMU ((FmuInstance *)c)
+/* FMI 2.0 gets and sets an Enumeration as an Integer */
+#define FMI2_INTEGERS (FMU_TYPE_BIT(FMU_INTEGER) | FMU_TYPE_BIT(FMU_ENUMERATION))
 #define CHECK(c) \
     if ((c) == NULL) return fmi2Error
 
@@ -133,7 +135,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
     CHECK(c);
-    return (fmi2Status)fmu_get_integer(FMU, "fmi2GetInteger", vr, nvr, value);
+    return (fmi2Status)fmu_get_integer(FMU, "fmi2GetInteger", vr, nvr, value, FMI2_INTEGERS);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -157,7 +159,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
     CHECK(c);
-    return (fmi2Status)fmu_set_integer(FMU, "fmi2SetInteger", vr, nvr, value);
+    return (fmi2Status)fmu_set_integer(FMU, "fmi2SetInteger", vr, nvr, value, FMI2_INTEGERS);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,

@@ -4,6 +4,7 @@
  * early return; Float64, Int32, Boolean and String variables. Every other function of the
  * API exists (a host may look them all up) and returns fmi3Error with a logged reason.
  */
+#include <limits.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -223,7 +224,8 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
         return fmi3Error;
     for (i = 0; i < nValueReferences; i++) {
         int value = 0;
-        if (fmu_get_integer(FMU, "fmi3GetInt32", &valueReferences[i], 1, &value) != FMU_OK)
+        if (fmu_get_integer(FMU, "fmi3GetInt32", &valueReferences[i], 1, &value,
+                            FMU_TYPE_BIT(FMU_INTEGER)) != FMU_OK)
             return fmi3Error;
         values[i] = (fmi3Int32)value;
     }
@@ -239,7 +241,42 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
         return fmi3Error;
     for (i = 0; i < nValueReferences; i++) {
         const int value = (int)values[i];
-        if (fmu_set_integer(FMU, "fmi3SetInt32", &valueReferences[i], 1, &value) != FMU_OK)
+        if (fmu_set_integer(FMU, "fmi3SetInt32", &valueReferences[i], 1, &value,
+                            FMU_TYPE_BIT(FMU_INTEGER)) != FMU_OK)
+            status = fmi3Error;
+    }
+    return status;
+}
+
+/* Enumerations (FMI 3.0 gets and sets them as Int64); a value outside int is no item */
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, fmi3Int64 values[], size_t nValues) {
+    size_t i;
+    CHECK(instance);
+    if (!arrays_ok(instance, "fmi3GetInt64", valueReferences, nValueReferences, values, nValues))
+        return fmi3Error;
+    for (i = 0; i < nValueReferences; i++) {
+        int value = 0;
+        if (fmu_get_integer(FMU, "fmi3GetInt64", &valueReferences[i], 1, &value,
+                            FMU_TYPE_BIT(FMU_ENUMERATION)) != FMU_OK)
+            return fmi3Error;
+        values[i] = (fmi3Int64)value;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, const fmi3Int64 values[], size_t nValues) {
+    fmi3Status status = fmi3OK;
+    size_t i;
+    CHECK(instance);
+    if (!arrays_ok(instance, "fmi3SetInt64", valueReferences, nValueReferences, values, nValues))
+        return fmi3Error;
+    for (i = 0; i < nValueReferences; i++) {
+        /* out of int's range: 0, which is no item either, so it is refused with the items */
+        const int value = values[i] >= INT_MIN && values[i] <= INT_MAX ? (int)values[i] : 0;
+        if (fmu_set_integer(FMU, "fmi3SetInt64", &valueReferences[i], 1, &value,
+                            FMU_TYPE_BIT(FMU_ENUMERATION)) != FMU_OK)
             status = fmi3Error;
     }
     return status;
@@ -316,7 +353,6 @@ NO_VARIABLES_GET(fmi3GetUInt8, fmi3UInt8)
 NO_VARIABLES_GET(fmi3GetInt16, fmi3Int16)
 NO_VARIABLES_GET(fmi3GetUInt16, fmi3UInt16)
 NO_VARIABLES_GET(fmi3GetUInt32, fmi3UInt32)
-NO_VARIABLES_GET(fmi3GetInt64, fmi3Int64)
 NO_VARIABLES_GET(fmi3GetUInt64, fmi3UInt64)
 NO_VARIABLES_SET(fmi3SetFloat32, fmi3Float32)
 NO_VARIABLES_SET(fmi3SetInt8, fmi3Int8)
@@ -324,7 +360,6 @@ NO_VARIABLES_SET(fmi3SetUInt8, fmi3UInt8)
 NO_VARIABLES_SET(fmi3SetInt16, fmi3Int16)
 NO_VARIABLES_SET(fmi3SetUInt16, fmi3UInt16)
 NO_VARIABLES_SET(fmi3SetUInt32, fmi3UInt32)
-NO_VARIABLES_SET(fmi3SetInt64, fmi3Int64)
 NO_VARIABLES_SET(fmi3SetUInt64, fmi3UInt64)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],

@@ -366,21 +366,32 @@ static const char *type_name(FmuType type) {
         case FMU_INTEGER: return "Integer";
         case FMU_BOOLEAN: return "Boolean";
         case FMU_STRING: return "String";
+        case FMU_ENUMERATION: return "Enumeration";
     }
     return "?";
 }
 
+/* "Integer", "Enumeration" or "Integer or Enumeration" for a mask of FMU_TYPE_BIT */
+static const char *types_name(unsigned types) {
+    const unsigned both = FMU_TYPE_BIT(FMU_INTEGER) | FMU_TYPE_BIT(FMU_ENUMERATION);
+    int type;
+    if ((types & both) == both) return "Integer or Enumeration";
+    for (type = FMU_REAL; type <= FMU_ENUMERATION; type++)
+        if (types & FMU_TYPE_BIT(type)) return type_name((FmuType)type);
+    return "?";
+}
+
 static FmuStatus check_get(FmuInstance *fmu, const char *function, const unsigned vr[],
-                           size_t nvr, const void *value, FmuType type) {
+                           size_t nvr, const void *value, unsigned types) {
     size_t i;
     if (nvr > 0 && (vr == NULL || value == NULL)) {
         fmu_log(fmu, FMU_ERROR, "%s: vr and value must not be NULL", function);
         return FMU_ERROR;
     }
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= N_VARIABLES || MODEL_VARIABLES[vr[i]].type != type) {
+        if (vr[i] >= N_VARIABLES || !(types & FMU_TYPE_BIT(MODEL_VARIABLES[vr[i]].type))) {
             fmu_log(fmu, FMU_ERROR, "%s: valueReference %u is not of type %s", function, vr[i],
-                    type_name(type));
+                    types_name(types));
             return FMU_ERROR;
         }
     }
@@ -390,16 +401,16 @@ static FmuStatus check_get(FmuInstance *fmu, const char *function, const unsigne
 FmuStatus fmu_get_real(FmuInstance *fmu, const char *function, const unsigned vr[], size_t nvr,
                        double value[]) {
     size_t i;
-    if (check_get(fmu, function, vr, nvr, value, FMU_REAL) != FMU_OK) return FMU_ERROR;
+    if (check_get(fmu, function, vr, nvr, value, FMU_TYPE_BIT(FMU_REAL)) != FMU_OK) return FMU_ERROR;
     for (i = 0; i < nvr; i++)
         value[i] = vr[i] == VR_TIME ? fmu->data.time : fmu->data.values.real[vr[i]];
     return FMU_OK;
 }
 
 FmuStatus fmu_get_integer(FmuInstance *fmu, const char *function, const unsigned vr[],
-                          size_t nvr, int value[]) {
+                          size_t nvr, int value[], unsigned types) {
     size_t i;
-    if (check_get(fmu, function, vr, nvr, value, FMU_INTEGER) != FMU_OK) return FMU_ERROR;
+    if (check_get(fmu, function, vr, nvr, value, types) != FMU_OK) return FMU_ERROR;
     for (i = 0; i < nvr; i++) value[i] = fmu->data.values.integer[vr[i]];
     return FMU_OK;
 }
@@ -407,7 +418,7 @@ FmuStatus fmu_get_integer(FmuInstance *fmu, const char *function, const unsigned
 FmuStatus fmu_get_boolean(FmuInstance *fmu, const char *function, const unsigned vr[],
                           size_t nvr, int value[]) {
     size_t i;
-    if (check_get(fmu, function, vr, nvr, value, FMU_BOOLEAN) != FMU_OK) return FMU_ERROR;
+    if (check_get(fmu, function, vr, nvr, value, FMU_TYPE_BIT(FMU_BOOLEAN)) != FMU_OK) return FMU_ERROR;
     for (i = 0; i < nvr; i++) value[i] = fmu->data.values.integer[vr[i]] != 0;
     return FMU_OK;
 }
@@ -415,24 +426,25 @@ FmuStatus fmu_get_boolean(FmuInstance *fmu, const char *function, const unsigned
 FmuStatus fmu_get_string(FmuInstance *fmu, const char *function, const unsigned vr[],
                          size_t nvr, const char *value[]) {
     size_t i;
-    if (check_get(fmu, function, vr, nvr, value, FMU_STRING) != FMU_OK) return FMU_ERROR;
+    if (check_get(fmu, function, vr, nvr, value, FMU_TYPE_BIT(FMU_STRING)) != FMU_OK) return FMU_ERROR;
     for (i = 0; i < nvr; i++) value[i] = fmu->data.values.string[vr[i]];
     return FMU_OK;
 }
 
 /* Whether vr may be set as type now; logs the reason if not (the Python slave's words). */
-static int settable(FmuInstance *fmu, const char *function, unsigned vr, FmuType type) {
+static int settable(FmuInstance *fmu, const char *function, unsigned vr, unsigned types) {
     const int initialised = !(fmu->data.mode & (FMU_MODE_INSTANTIATED | FMU_MODE_INITIALIZATION));
     const FmuVariable *var;
     if (vr >= N_VARIABLES) {
         fmu_log(fmu, FMU_ERROR, "%s: #%u (valueReference %u) cannot be set as %s; ignored",
-                function, vr, vr, type_name(type));
+                function, vr, vr, types_name(types));
         return 0;
     }
     var = &MODEL_VARIABLES[vr];
-    if (var->type != type || !(var->causality == FMU_INPUT || var->causality == FMU_PARAMETER)) {
+    if (!(types & FMU_TYPE_BIT(var->type)) ||
+        !(var->causality == FMU_INPUT || var->causality == FMU_PARAMETER)) {
         fmu_log(fmu, FMU_ERROR, "%s: %s (valueReference %u) cannot be set as %s; ignored",
-                function, var->name, vr, type_name(type));
+                function, var->name, vr, types_name(types));
         return 0;
     }
     if (initialised && var->variability == FMU_FIXED) {
@@ -464,7 +476,7 @@ FmuStatus fmu_set_real(FmuInstance *fmu, const char *function, const unsigned vr
     size_t i;
     if ((status = check_set(fmu, function, vr, nvr, value)) != FMU_OK) return status;
     for (i = 0; i < nvr; i++) {
-        if (settable(fmu, function, vr[i], FMU_REAL))
+        if (settable(fmu, function, vr[i], FMU_TYPE_BIT(FMU_REAL)))
             fmu->data.values.real[vr[i]] = value[i];
         else
             status = FMU_ERROR;
@@ -472,13 +484,32 @@ FmuStatus fmu_set_real(FmuInstance *fmu, const char *function, const unsigned vr
     return status;
 }
 
+/* Whether value is an item of the Enumeration var; logs the items if not. */
+static int is_item(FmuInstance *fmu, const char *function, unsigned vr, int value) {
+    const FmuVariable *var = &MODEL_VARIABLES[vr];
+    char items[FMU_MESSAGE_SIZE];
+    int k;
+    if (value >= 1 && value <= var->item_count) return 1;
+    items[0] = '\0';
+    for (k = 1; k <= var->item_count; k++)
+        fmu_append(items, sizeof(items), "%s%d ('%s')", k > 1 ? ", " : "", k, var->items[k - 1]);
+    fmu_log(fmu, FMU_ERROR,
+            "%s: %s (valueReference %u) is an enumeration: %d is not one of its items %s; ignored",
+            function, var->name, vr, value, items);
+    return 0;
+}
+
 FmuStatus fmu_set_integer(FmuInstance *fmu, const char *function, const unsigned vr[],
-                          size_t nvr, const int value[]) {
+                          size_t nvr, const int value[], unsigned types) {
     FmuStatus status;
     size_t i;
     if ((status = check_set(fmu, function, vr, nvr, value)) != FMU_OK) return status;
     for (i = 0; i < nvr; i++) {
-        if (settable(fmu, function, vr[i], FMU_INTEGER))
+        /* an Enumeration's value is checked before settable, which marks a retune */
+        if (vr[i] < N_VARIABLES && MODEL_VARIABLES[vr[i]].type == FMU_ENUMERATION &&
+            (types & FMU_TYPE_BIT(FMU_ENUMERATION)) && !is_item(fmu, function, vr[i], value[i]))
+            status = FMU_ERROR;
+        else if (settable(fmu, function, vr[i], types))
             fmu->data.values.integer[vr[i]] = value[i];
         else
             status = FMU_ERROR;
@@ -492,7 +523,7 @@ FmuStatus fmu_set_boolean(FmuInstance *fmu, const char *function, const unsigned
     size_t i;
     if ((status = check_set(fmu, function, vr, nvr, value)) != FMU_OK) return status;
     for (i = 0; i < nvr; i++) {
-        if (settable(fmu, function, vr[i], FMU_BOOLEAN))
+        if (settable(fmu, function, vr[i], FMU_TYPE_BIT(FMU_BOOLEAN)))
             fmu->data.values.integer[vr[i]] = value[i] != 0;
         else
             status = FMU_ERROR;
@@ -507,7 +538,7 @@ FmuStatus fmu_set_string(FmuInstance *fmu, const char *function, const unsigned 
     if ((status = check_set(fmu, function, vr, nvr, value)) != FMU_OK) return status;
     for (i = 0; i < nvr; i++) {
         const char *text = value[i] != NULL ? value[i] : "";
-        if (settable(fmu, function, vr[i], FMU_STRING)) {
+        if (settable(fmu, function, vr[i], FMU_TYPE_BIT(FMU_STRING))) {
             snprintf(fmu->data.values.string[vr[i]], FMU_STRING_SIZE, "%s", text);
             fmu->data.values.truncated[vr[i]] = strlen(text) >= FMU_STRING_SIZE;
         } else {
@@ -666,7 +697,10 @@ static void put_values(Writer *w, const FmuValues *v) {
     for (vr = 0; vr < N_VARIABLES; vr++) {
         switch (MODEL_VARIABLES[vr].type) {
             case FMU_REAL: put_f64(w, v->real[vr]); break;
-            case FMU_INTEGER: put_uint(w, (unsigned long long)(unsigned)v->integer[vr], 4); break;
+            case FMU_INTEGER:
+            case FMU_ENUMERATION:
+                put_uint(w, (unsigned long long)(unsigned)v->integer[vr], 4);
+                break;
             case FMU_BOOLEAN: put_uint(w, v->integer[vr] != 0, 1); break;
             case FMU_STRING: {
                 const size_t length = strlen(v->string[vr]); /* < FMU_STRING_SIZE */
@@ -803,10 +837,15 @@ static int take_values(Reader *r, FmuValues *v, const char *table) {
         const char *name = MODEL_VARIABLES[vr].name;
         switch (MODEL_VARIABLES[vr].type) {
             case FMU_REAL: v->real[vr] = take_f64(r, name); break;
-            case FMU_INTEGER: {
+            case FMU_INTEGER:
+            case FMU_ENUMERATION: {
                 const unsigned long u = (unsigned long)take_uint(r, 4, name);
                 /* two's complement without implementation-defined conversions */
                 v->integer[vr] = u <= 0x7fffffffUL ? (int)u : -(int)(0xffffffffUL - u) - 1;
+                if (MODEL_VARIABLES[vr].type == FMU_ENUMERATION &&
+                    !(v->integer[vr] >= 1 && v->integer[vr] <= MODEL_VARIABLES[vr].item_count))
+                    return fail(r, "the %s of Enumeration %s is %d, not one of 1 .. %d", table,
+                                name, v->integer[vr], MODEL_VARIABLES[vr].item_count);
                 break;
             }
             case FMU_BOOLEAN: {

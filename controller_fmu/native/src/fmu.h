@@ -93,16 +93,20 @@ FmuStatus fmu_do_step(FmuInstance *fmu, const char *function, double t, double h
 
 FmuStatus fmu_get_real(FmuInstance *fmu, const char *function, const unsigned vr[], size_t nvr,
                        double value[]);
+/* the types an integer getter or setter serves (FMI 2.0's Integer functions: both;
+   FMI 3.0: fmi3GetInt32 Integer, fmi3GetInt64 Enumeration), as a mask of FMU_TYPE_BIT */
+#define FMU_TYPE_BIT(type) (1u << (type))
 FmuStatus fmu_get_integer(FmuInstance *fmu, const char *function, const unsigned vr[],
-                          size_t nvr, int value[]);
+                          size_t nvr, int value[], unsigned types);
 FmuStatus fmu_get_boolean(FmuInstance *fmu, const char *function, const unsigned vr[],
                           size_t nvr, int value[]);
 FmuStatus fmu_get_string(FmuInstance *fmu, const char *function, const unsigned vr[],
                          size_t nvr, const char *value[]);
 FmuStatus fmu_set_real(FmuInstance *fmu, const char *function, const unsigned vr[], size_t nvr,
                        const double value[]);
+/* an Enumeration's value outside 1 .. item_count is refused (logged, FMU_ERROR, ignored) */
 FmuStatus fmu_set_integer(FmuInstance *fmu, const char *function, const unsigned vr[],
-                          size_t nvr, const int value[]);
+                          size_t nvr, const int value[], unsigned types);
 FmuStatus fmu_set_boolean(FmuInstance *fmu, const char *function, const unsigned vr[],
                           size_t nvr, const int value[]);
 FmuStatus fmu_set_string(FmuInstance *fmu, const char *function, const unsigned vr[],

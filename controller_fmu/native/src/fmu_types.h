@@ -15,7 +15,9 @@
 
 typedef enum { FMU_OK = 0, FMU_WARNING = 1, FMU_DISCARD = 2, FMU_ERROR = 3, FMU_FATAL = 4 } FmuStatus;
 
-typedef enum { FMU_REAL, FMU_INTEGER, FMU_BOOLEAN, FMU_STRING } FmuType;
+/* An Enumeration is held as an Integer (its item's value, 1 .. item_count); FMI 2.0 gets
+   and sets it with fmi2GetInteger/fmi2SetInteger, FMI 3.0 with fmi3GetInt64/fmi3SetInt64. */
+typedef enum { FMU_REAL, FMU_INTEGER, FMU_BOOLEAN, FMU_STRING, FMU_ENUMERATION } FmuType;
 
 typedef enum { FMU_INPUT, FMU_OUTPUT, FMU_PARAMETER, FMU_LOCAL, FMU_INDEPENDENT } FmuCausality;
 
@@ -31,6 +33,8 @@ typedef struct {
     double start_real;        /* Real start (0 for outputs) */
     int start_integer;        /* Integer and Boolean start */
     const char *start_string; /* String start, else NULL */
+    int item_count;           /* Enumeration: its items are 1 .. item_count */
+    const char *const *items; /* Enumeration: the items' names (items[k - 1] of value k) */
 } FmuVariable;
 
 /* longest String value kept (the longer part of a value is cut off and flagged) */
@@ -42,7 +46,7 @@ typedef struct {
    Plain data: copied whole for the FMU state. */
 typedef struct {
     double real[N_VARIABLES];
-    int integer[N_VARIABLES]; /* Integer and Boolean */
+    int integer[N_VARIABLES]; /* Integer, Enumeration and Boolean */
     char string[N_VARIABLES][FMU_STRING_SIZE];
     unsigned char truncated[N_VARIABLES]; /* a String value did not fit */
 } FmuValues;

@@ -76,41 +76,6 @@ static void basis_recursion(ModelData *m) {
 /* parameters: the rules and messages of mtn_fmu/parameters.py                            */
 /* -------------------------------------------------------------------------------------- */
 
-static void repr_string(const char *s, int truncated, char *out, size_t size) {
-    const char quote = (strchr(s, '\'') != NULL && strchr(s, '"') == NULL) ? '"' : '\'';
-    size_t n = 0;
-    if (size < 8) return;
-    out[n++] = quote;
-    for (; *s != '\0' && n + 6 < size; s++) {
-        const unsigned char c = (unsigned char)*s;
-        if (c == '\\' || c == (unsigned char)quote) {
-            out[n++] = '\\';
-            out[n++] = (char)c;
-        } else if (c == '\n') {
-            out[n++] = '\\';
-            out[n++] = 'n';
-        } else if (c == '\t') {
-            out[n++] = '\\';
-            out[n++] = 't';
-        } else if (c < 0x20 || c == 0x7f) {
-            static const char hex[] = "0123456789abcdef";
-            out[n++] = '\\';
-            out[n++] = 'x';
-            out[n++] = hex[c >> 4];
-            out[n++] = hex[c & 15];
-        } else {
-            out[n++] = (char)c;
-        }
-    }
-    if (truncated && n + 4 < size) {
-        out[n++] = '.';
-        out[n++] = '.';
-        out[n++] = '.';
-    }
-    out[n++] = quote;
-    out[n] = '\0';
-}
-
 static int fail_real(char *msg, size_t size, const char *name, const char *rule, double value) {
     char text[40];
     fmu_repr(value, text, sizeof(text));
@@ -129,22 +94,21 @@ static int finite(char *msg, size_t size, const char *name, double value) {
     return fail_real(msg, size, name, "must be a finite number", value);
 }
 
-/* value must be one of options; *index receives its position */
-static int choice(char *msg, size_t size, const FmuValues *v, int vr, const char *name,
-                  const char *const options[], int count, int *index) {
-    char text[2 * FMU_STRING_SIZE + 8];
-    int i;
-    for (i = 0; i < count && !v->truncated[vr]; i++) {
-        if (strcmp(v->string[vr], options[i]) == 0) {
-            *index = i;
-            return 1;
-        }
+/* The Enumeration vr must hold one of its items (fmu.c refuses any other value when it is
+   set, but a state is checked here too); *value receives it (the ITEM_* constants of
+   variables.h). The message is the Python core's, with the FMU's integers. */
+static int choice(char *msg, size_t size, const FmuValues *v, int vr, int *value) {
+    const FmuVariable *var = &MODEL_VARIABLES[vr];
+    int k;
+    if (v->integer[vr] >= 1 && v->integer[vr] <= var->item_count) {
+        *value = v->integer[vr];
+        return 1;
     }
     msg[0] = '\0';
-    fmu_append(msg, size, "%s must be one of (", name);
-    for (i = 0; i < count; i++) fmu_append(msg, size, "%s'%s'", i ? ", " : "", options[i]);
-    repr_string(v->string[vr], v->truncated[vr], text, sizeof(text));
-    fmu_append(msg, size, "), got %s", text);
+    fmu_append(msg, size, "%s must be one of (", var->name);
+    for (k = 1; k <= var->item_count; k++)
+        fmu_append(msg, size, "%s%d ('%s')", k > 1 ? ", " : "", k, var->items[k - 1]);
+    fmu_append(msg, size, "), got %d", v->integer[vr]);
     return 0;
 }
 
@@ -228,14 +192,6 @@ static void linear_observer(double omega, double h, double f[N + 1][N + 1], doub
     }
 }
 
-static const char *const INPUTS[2] = {"error", "output"};
-static const char *const KINDS[2] = {"linear", "levant"};
-static const char *const MODES[2] = {"filter", "external"};
-static const char *const STARTS[2] = {"measurement", "reference"};
-static const char *const FILTER_STARTS[2] = {"rest", "zero"};
-static const char *const ZDOT_SOURCES[2] = {"filter", "differentiator"};
-static const char *const LAWS[2] = {"gradient", "least_squares"};
-
 /* Validate the parameter values in the order mtn_fmu.parameters raises and derive
    everything a sample needs (MTNController._precompute). 1 if valid, else 0 and msg. */
 static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
@@ -269,22 +225,22 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     /* parameters_from_values: the top-level parameter must be finite */
     if (!isfinite(h)) return fail_real(msg, size, "sample_time", "must be finite", h);
     /* DifferentiatorParameters */
-    if (!choice(msg, size, v, VR_DIFFERENTIATOR_KIND, "differentiator.kind", KINDS, 2, &kind))
+    if (!choice(msg, size, v, VR_DIFFERENTIATOR_KIND, &kind))
         return 0;
     if (!finite_positive(msg, size, "differentiator.bandwidth", bandwidth_obs)) return 0;
     if (!finite_positive(msg, size, "differentiator.L", L)) return 0;
-    if (!choice(msg, size, v, VR_DIFFERENTIATOR_INPUT, "differentiator.input", INPUTS, 2, &input))
+    if (!choice(msg, size, v, VR_DIFFERENTIATOR_INPUT, &input))
         return 0;
     /* ReferenceParameters */
-    if (!choice(msg, size, v, VR_REFERENCE_MODE, "reference.mode", MODES, 2, &mode)) return 0;
+    if (!choice(msg, size, v, VR_REFERENCE_MODE, &mode)) return 0;
     if (!finite_positive(msg, size, "reference.bandwidth", bandwidth)) return 0;
-    if (!choice(msg, size, v, VR_REFERENCE_START, "reference.start", STARTS, 2, &start)) return 0;
+    if (!choice(msg, size, v, VR_REFERENCE_START, &start)) return 0;
     for (i = 0; i < 2; i++) {
         const char *what = i ? "reference.max_accel" : "reference.max_rate";
         const double limit = i ? max_accel : max_rate;
         if (!(isfinite(limit) && limit >= 0))
             return fail_real(msg, size, what, "must be a finite number >= 0 (0: no limit)", limit);
-        if (!(limit == 0 || mode == 0))
+        if (!(limit == 0 || mode == ITEM_REFERENCE_MODE_FILTER))
             return fail_real(msg, size, what,
                              "shapes the filtered reference: it must be 0 with reference.mode "
                              "'external'",
@@ -317,9 +273,9 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
         fmu_append(msg, size, "filter.order must be 1, 2 or 3, got %d", filter_order);
         return 0;
     }
-    if (!choice(msg, size, v, VR_FILTER_START, "filter.start", FILTER_STARTS, 2, &fstart))
+    if (!choice(msg, size, v, VR_FILTER_START, &fstart))
         return 0;
-    if (!choice(msg, size, v, VR_FILTER_ZDOT_SOURCE, "filter.zdot_source", ZDOT_SOURCES, 2, &zdot))
+    if (!choice(msg, size, v, VR_FILTER_ZDOT_SOURCE, &zdot))
         return 0;
     /* EstimatorParameters */
     if (!finite_positive(msg, size, "estimator.beta_f", beta_f)) return 0;
@@ -328,7 +284,7 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     if (!finite_positive(msg, size, "estimator.gain", gain)) return 0;
     if (!finite_positive(msg, size, "estimator.w_norm_max", w_norm_max)) return 0;
     if (!finite_positive(msg, size, "estimator.ridge", ridge)) return 0;
-    if (!choice(msg, size, v, VR_ESTIMATOR_LAW, "estimator.law", LAWS, 2, &law)) return 0;
+    if (!choice(msg, size, v, VR_ESTIMATOR_LAW, &law)) return 0;
     if (!(isfinite(beta_s) && beta_s >= 0))
         return fail_real(msg, size, "estimator.beta_s", "must be a finite number >= 0", beta_s);
     if (!finite(msg, size, "estimator.inv_b_init", inv_b_init)) return 0;
@@ -393,12 +349,12 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     /* MTNParameters */
     if (!finite_positive(msg, size, "sample_time", h)) return 0;
     /* gradient: lambda_max(P) <= beta_f / ell; least squares: (P + ridge I)^-1 P < I */
-    bound = law == 0 ? h * gain * beta_s * beta_f / ell : h * gain * beta_s;
+    bound = law == ITEM_ESTIMATOR_LAW_GRADIENT ? h * gain * beta_s * beta_f / ell : h * gain * beta_s;
     if (!(bound < 2.0)) {
         fmu_repr(gain, text, sizeof(text));
         msg[0] = '\0';
         fmu_append(msg, size, "estimator.gain too large for sample_time: %s = %.3g must be < 2, got %s",
-                   law == 0 ? "h*gain*beta_s*beta_f/ell" : "h*gain*beta_s", bound, text);
+                   law == ITEM_ESTIMATOR_LAW_GRADIENT ? "h*gain*beta_s*beta_f/ell" : "h*gain*beta_s", bound, text);
         return 0;
     }
     /* check_structure */
@@ -410,7 +366,7 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
 
     /* _precompute */
     d->h = h;
-    d->linear_observer = kind == 0;
+    d->linear_observer = kind == ITEM_DIFFERENTIATOR_KIND_LINEAR;
     linear_observer(bandwidth_obs, h, d->obs_f, d->obs_gain);
     for (i = 1; i <= N + 1; i++) d->gains[i - 1] = LEVANT_LAMBDAS[N + 1 - i] * pow(L, 1.0 / (N + 2 - i));
     for (i = 0; i < N; i++) d->exponents[i] = (double)(N - i) / (double)(N - i + 1);
@@ -455,13 +411,13 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
             }
         }
     }
-    d->filters_at_rest = fstart == 0;
+    d->filters_at_rest = fstart == ITEM_FILTER_START_REST;
     d->decay = exp(-ell * h);
     d->pq_gain = beta_f * (1.0 - d->decay) / ell;
     d->gamma = gamma;
     d->adapt = h * gain;
     d->adapt_s = h * gain * beta_s;
-    d->least_squares = law == 1;
+    d->least_squares = law == ITEM_ESTIMATOR_LAW_LEAST_SQUARES;
     d->ridge = ridge;
     d->w1_min = inv_b_min * (sig[N] / u_scale);
     d->w1_max = inv_b_max * (sig[N] / u_scale);
@@ -471,10 +427,10 @@ static int derive(const FmuValues *v, CtrlDerived *d, char *msg, size_t size) {
     d->k = k;
     d->u_min = u_min;
     d->u_max = u_max;
-    d->external_ref = mode == 1;
-    d->observe_error = input == 0;
-    d->start_from_y = start == 0;
-    d->zdot_from_filter = zdot == 0;
+    d->external_ref = mode == ITEM_REFERENCE_MODE_EXTERNAL;
+    d->observe_error = input == ITEM_DIFFERENTIATOR_INPUT_ERROR;
+    d->start_from_y = start == ITEM_REFERENCE_START_MEASUREMENT;
+    d->zdot_from_filter = zdot == ITEM_FILTER_ZDOT_SOURCE_FILTER;
     d->inv_b_init = inv_b_init;
     /* prefilter w^m/(s + w)^m, phase-variable form, exact zero-order-hold discretisation */
     d->ref_order = ref_order;
