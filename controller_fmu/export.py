@@ -168,7 +168,9 @@ def enumeration_value(name: str, items: Iterable[tuple[str, int]], value: Any) -
     )
 
 
-def fmi_parameter_values(model_description: Any, values: Mapping[str, Any]) -> dict[str, Any]:
+def fmi_parameter_values(
+    model_description: Any, values: Mapping[str, Any], *, host_sets_enumerations: bool = True
+) -> dict[str, Any]:
     """``values`` as an FMU takes them: each enumeration's item name (``"levant"``)
     replaced by its integer from the FMU's model description, the other values as given.
 
@@ -177,27 +179,45 @@ def fmi_parameter_values(model_description: Any, values: Mapping[str, Any]) -> d
 
     Parameters
     ----------
-    model_description : fmpy.model_description.ModelDescription
-        Of the FMU (FMI 2.0 or 3.0), as :func:`fmpy.read_model_description` reads it.
+    model_description : fmpy.model_description.ModelDescription or path
+        Of the FMU (FMI 2.0 or 3.0), as :func:`fmpy.read_model_description` reads it, or
+        the FMU's path.
     values : mapping
         ``{variable name: value}``; names not in the FMU are passed through (the caller
         reports them).
+    host_sets_enumerations : bool
+        ``False`` for a host that cannot set an enumeration (OSP libcosim 0.11 ignores FMI
+        2.0 enumeration variables, measured): a value for one is refused, saying what to
+        do instead.
 
     Raises
     ------
     ValueError
-        A value that is not an item of its enumeration (the message names the items).
+        A value that is not an item of its enumeration (the message names the items), or
+        any value for an enumeration when ``host_sets_enumerations`` is false.
     """
+    if isinstance(model_description, (str, Path)):
+        from fmpy import read_model_description
+
+        model_description = read_model_description(str(model_description))
+    model = model_description.modelName
     declared = {
         v.name: v.declaredType
         for v in model_description.modelVariables
         if v.type == "Enumeration" and v.declaredType is not None
     }
+    if not host_sets_enumerations and declared.keys() & values.keys():
+        names = ", ".join(name for name in values if name in declared)
+        raise ValueError(
+            f"{model}: {names} is an FMI enumeration, which this host (OSP libcosim 0.11) "
+            "ignores and cannot set: build the FMU with that start value (mtn-fmu build "
+            "--parameters FILE.toml) or run the loop with mtn-fmu cosim"
+        )
     out = dict(values)
     for name, value in values.items():
         if name in declared:
             items = ((item.name, int(item.value)) for item in declared[name].items)
-            out[name] = enumeration_value(name, items, value)
+            out[name] = enumeration_value(f"{model}: {name}", items, value)
     return out
 
 

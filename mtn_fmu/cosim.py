@@ -258,7 +258,10 @@ def _require(fmu: _Fmu, names: Sequence[str], role: str) -> None:
 
 
 def _set_parameters(fmu: _Fmu, values: Mapping[str, ParameterValue]) -> None:
+    from controller_fmu.export import fmi_parameter_values
+
     _require(fmu, list(values), "parameter override")
+    values = fmi_parameter_values(fmu.description, values)  # enumerations' names -> integers
     inst = fmu.instance
     for name, value in values.items():
         vr, kind = fmu.refs[name]

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from controller_fmu.export import fmi_parameter_values
 from mtn_fmu.cosim import CosimulationError, CosimulationResult, FmuLoadError
 
 __all__ = [
@@ -242,6 +243,7 @@ def run_libcosim(
             (plant, dict(loop.plant_parameters)),
         )
         for slave, values in starts:
+            values = fmi_parameter_values(slave.path, values, host_sets_enumerations=False)
             for name, value in values.items():
                 _set_start(execution, slave, name, value)
             _check_initialisation(slave.path, slave.name, values)

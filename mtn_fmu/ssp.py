@@ -29,6 +29,8 @@ from typing import Any
 from xml.dom import minidom
 from xml.etree.ElementTree import Element, SubElement, register_namespace, tostring
 
+from controller_fmu.export import fmi_parameter_values
+
 __all__ = ["fmpy_parameter_set", "write_ssp"]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -153,6 +155,7 @@ def write_ssp(
             _connector(cc, n, "input")
         for n in dict.fromkeys(outputs):
             _connector(cc, n, "output")
+        values = fmi_parameter_values(fmu, values)
         _parameter_bindings(comp, name, values, _variable_types(fmu))
     connections = SubElement(system, _q(SSD, "Connections"))
 
