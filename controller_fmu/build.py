@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from controller_fmu.export import FmuSpec, package_fmu
+from controller_fmu.export import FmuSpec, format_start, package_fmu
 from controller_fmu.variables import controller_spec
 from mtn_fmu.parameters import ControllerStructure, MTNParameters
 
@@ -52,8 +52,14 @@ def variable_table_markdown(spec: FmuSpec) -> str:
     ]
     for v in spec.variables:
         start = "" if v.start is None else f"`{v.start!r}`"
+        kind = v.type
+        if v.items:  # the items, and the start's integer
+            kind += f" `{v.declared_type}`: " + ", ".join(
+                f"{number} `{item}`" for item, number in v.item_values()
+            )
+            start += f" ({format_start(v)})"
         rows.append(
-            f"| `{v.name}` | {v.causality} | {v.variability} | {v.type} | {start} | {v.unit} "
+            f"| `{v.name}` | {v.causality} | {v.variability} | {kind} | {start} | {v.unit} "
             f"| {v.description} |"
         )
     return "\n".join(rows)
@@ -68,6 +74,12 @@ def variable_docs() -> str:
         "",
         "Generated from the variable tables (`mtn-fmu docs`); do not edit by hand.",
         "Value references are the row numbers, from 0.",
+        "",
+        "A parameter that chooses from a fixed set is an FMI enumeration (FMI 2.0",
+        "`TypeDefinitions/SimpleType/Enumeration`, FMI 3.0 `EnumerationType`): its items are",
+        "listed with their integers, which `fmi2SetInteger` / `fmi3SetInt64` take; the",
+        "project's tools (`mtn-fmu cosim`, parameter files, scenarios, SSP) also take the",
+        "item's name. Any other integer is refused.",
     ]
     for spec in (controller_spec(), plant_spec()):
         parts += ["", f"## {spec.model_identifier}", "", spec.description, ""]
