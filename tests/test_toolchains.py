@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,8 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
+
+from mtn_fmu.parameters import iter_parameters
 
 H = 1e-4  # the default sample_time
 
@@ -380,16 +383,17 @@ def test_the_guides_count_the_parameters_of_the_model_description(built_fmus):
         fixed = re.findall(r"(\d+) (?:are `fixed`|fixed ones)", text)
         assert {int(c) for c in fixed} <= {len(params) - tunable}, (name, fixed)
         assert f"{len(params)} for `n = 3`" in text
-    strings = [v for v in params if v.type == "String"]
+    enumerations = [v for v in params if v.type == "Enumeration"]
     words = {5: "five", 7: "Seven"}
-    tunable_strings = sum(v.variability == "tunable" for v in strings)
+    tunable_enumerations = sum(v.variability == "tunable" for v in enumerations)
     text = _guide("docs/toolchains.md")
     assert (
-        f"{words[len(strings)]} parameters are String choices ({words[tunable_strings]} tunable"
-        in text
+        f"{words[len(enumerations)]} parameters are FMI enumerations "
+        f"({words[tunable_enumerations]} tunable" in text
     )
-    for v in strings:
-        assert f"`{v.name}`" in text
+    for v in enumerations:  # each with its items as the model description numbers them
+        items = ", ".join(f"{item.value} `{item.name}`" for item in v.declaredType.items)
+        assert f"`{v.name}` {items}" in text.replace(";", ",")
 
 
 # -- 3. SSP --------------------------------------------------------------------------------------
@@ -662,3 +666,286 @@ def test_the_finite_stand_in_for_the_unbounded_limits_changes_nothing():
     ]
     for name in runs[0].data.dtype.names:
         assert np.array_equal(runs[0].data[name], runs[1].data[name]), name
+
+
+# -- 6. the choice parameters as FMI enumerations ------------------------------------------------
+
+
+def _core_choices() -> dict[str, tuple[str, ...]]:
+    """Every choice parameter of the core and the tuple its validation uses."""
+    from mtn_fmu import parameters as core
+
+    return {
+        "differentiator.kind": core.DIFFERENTIATORS,
+        "differentiator.input": core.DIFFERENTIATOR_INPUTS,
+        "reference.mode": core.REFERENCE_MODES,
+        "reference.start": core.REFERENCE_STARTS,
+        "filter.start": core.FILTER_STARTS,
+        "filter.zdot_source": core.ZDOT_SOURCES,
+        "estimator.law": core.ESTIMATOR_LAWS,
+    }
+
+
+def test_the_core_validates_each_choice_against_its_tuple():
+    """The tuples the enumerations are generated from are the ones the core enforces: each
+    item is accepted, another word refused naming the tuple."""
+    from mtn_fmu import MTNParameters
+
+    for name, items in _core_choices().items():
+        for item in items:
+            changes = {name: item}
+            if (name, item) == ("estimator.law", "gradient"):
+                changes["estimator.gain"] = 0.01
+            assert MTNParameters().replace(changes)
+        with pytest.raises(ValueError, match=re.escape(f"{name} must be one of {items}")):
+            MTNParameters().replace({name: "none-of-them"})
+
+
+@pytest.mark.parametrize("which", [0, 1, 2], ids=["python", "native-fmi2", "native-fmi3"])
+def test_the_choice_parameters_are_enumerations_with_the_cores_items(
+    built_fmus, native_fmus, which
+):
+    import zipfile
+
+    from mtn_fmu import MTNParameters
+
+    path = _controller_paths(built_fmus, native_fmus)[which]
+    md = read_model_description(str(path))
+    variables = {v.name: v for v in md.modelVariables}
+    defaults = dict((name, value) for name, value, _ in iter_parameters(MTNParameters()))
+    assert not [v.name for v in md.modelVariables if v.type == "String"]  # none left
+    xml = zipfile.ZipFile(path).read("modelDescription.xml").decode()
+    for name, items in _core_choices().items():
+        v = variables[name]
+        assert v.type == "Enumeration" and v.causality == "parameter", name
+        declared = [(item.name, int(item.value)) for item in v.declaredType.items]
+        assert declared == [(item, i) for i, item in enumerate(items, start=1)], name
+        assert int(v.start) == items.index(defaults[name]) + 1, name
+        type_name = v.declaredType.name
+        tag = "EnumerationType" if md.fmiVersion == "3.0" else "SimpleType"
+        assert f'<{tag} name="{type_name}">' in xml
+        assert f'<Enumeration declaredType="{type_name}"' in xml or (
+            md.fmiVersion == "3.0" and f'declaredType="{type_name}"' in xml
+        )
+
+
+def _open_with(path: Path, tmp_path: Path, integers: dict[str, int], log: list[str]):
+    """An initialised instance with ``integers`` set (as FMI integers) before
+    initialisation; its messages go to ``log``."""
+    from fmi_callbacks import recording_callbacks
+    from fmpy import extract
+
+    md = read_model_description(str(path))
+    unzipped = tmp_path / path.stem  # once per test and FMU
+    if not unzipped.is_dir():
+        extract(str(path), unzipdir=unzipped)
+    fmi3 = md.fmiVersion.startswith("3")
+    fmu = (FMU3Slave if fmi3 else FMU2Slave)(
+        guid=md.guid,
+        unzipDirectory=str(unzipped),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="c",
+    )
+    if fmi3:
+
+        def on_message(env, status, category, message):
+            log.append(f"{status} {message.decode()}")
+
+        fmu.instantiate(loggingOn=True, logMessage=on_message)
+        fmu.enterInitializationMode(startTime=0.0)
+    else:
+        records: list = []
+        fmu._records = records  # the log, read below
+        fmu._callbacks = recording_callbacks(records)
+        fmu.instantiate(callbacks=fmu._callbacks, loggingOn=True)
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    for name, value in integers.items():
+        (fmu.setInt64 if fmi3 else fmu.setInteger)([refs[name]], [value])
+    fmu.exitInitializationMode()
+    return fmu, refs, fmi3
+
+
+def _fmu_log(fmu, log: list[str]) -> list[str]:
+    return [*log, *(f"{s} {m}" for s, _, m in getattr(fmu, "_records", []))]
+
+
+#: the measurement the open-loop runs below feed (a plant creeping up towards the step)
+_Y = tuple(0.02 * k * k * H / 1e-4 for k in range(12))
+
+
+def _core_run(changes: dict[str, str]) -> list[list[float]]:
+    from mtn_fmu import MTNController, MTNParameters
+
+    ctrl = MTNController(params=MTNParameters().replace(changes))
+    external = ctrl.params.reference.mode == "external"
+    out = []
+    for y in _Y:
+        ctrl.step(y, 1.0, (0.0, 0.0, 0.0) if external else None)
+        o = ctrl.outputs
+        out.append([o.u, *o.z_hat, *o.x_d, o.nu])
+    return out
+
+
+def _fmu_run(fmu, refs, fmi3) -> list[list[float]]:
+    names = ["u", *(f"z_hat[{i}]" for i in range(1, 5)), *(f"x_d[{i}]" for i in range(1, 5))]
+    names.append("nu")
+    out = []
+    for k, y in enumerate(_Y):
+        _set(fmu, fmi3, [refs["y"], refs["y_ref"]], [y, 1.0])
+        fmu.doStep(k * H, H)
+        out.append(_get(fmu, fmi3, [refs[n] for n in names]))
+    return out
+
+
+@pytest.mark.parametrize("which", [0, 1, 2], ids=["python", "native-fmi2", "native-fmi3"])
+def test_each_item_set_by_integer_runs_as_the_core_with_that_choice(
+    built_fmus, native_fmus, tmp_path, which
+):
+    """Every item of every enumeration, set as its integer, gives the outputs of the core
+    controller configured with the item's name (12 samples of an open-loop ramp), and the
+    two items of each enumeration give different outputs (the integer is not ignored)."""
+    path = _controller_paths(built_fmus, native_fmus)[which]
+    for name, items in _core_choices().items():
+        runs = []
+        for number, item in enumerate(items, start=1):
+            changes = {name: item}
+            integers = {name: number}
+            if (name, item) == ("estimator.law", "gradient"):
+                changes["estimator.gain"] = 0.01  # the gradient law's bound at this gain
+            log: list[str] = []
+            fmu, refs, fmi3 = _open_with(path, tmp_path, integers, log)
+            try:
+                if "estimator.gain" in changes:
+                    _set(fmu, fmi3, [refs["estimator.gain"]], [0.01])
+                got = _fmu_run(fmu, refs, fmi3)
+            finally:
+                fmu.terminate()
+                fmu.freeInstance()
+            expected = _core_run(changes)
+            # the native FMUs agree with the core to the last bits (README), far below this
+            np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12, err_msg=name)
+            runs.append(expected)
+        assert runs[0] != runs[1], f"{name}: its items give the same outputs"
+
+
+@pytest.mark.parametrize("which", [0, 1, 2], ids=["python", "native-fmi2", "native-fmi3"])
+@pytest.mark.parametrize("value", [0, 3, -1])
+def test_an_out_of_range_integer_is_refused_naming_the_items(
+    built_fmus, native_fmus, tmp_path, which, value
+):
+    """Native: the set call returns error with the items in the log, the value is not
+    taken, the instance runs on; Python (a setter cannot return a status): the value is
+    refused at initialisation, logged with the items, every step discarded."""
+    from fmpy.fmi1 import FMICallException
+
+    path = _controller_paths(built_fmus, native_fmus)[which]
+    log: list[str] = []
+    items = "1 ('linear'), 2 ('levant')"
+    if which == 0:
+        fmu, refs, fmi3 = _open_with(path, tmp_path, {"differentiator.kind": value}, log)
+        try:
+            with pytest.raises(FMICallException) as exc:
+                fmu.doStep(0.0, H)
+            assert exc.value.status == 2  # discard
+        finally:
+            fmu.freeInstance()
+        text = "\n".join(_fmu_log(fmu, log))
+        assert f"differentiator.kind is an enumeration: {value} is not one of its items" in text
+        assert "'linear' (1), 'levant' (2)" in text
+        return
+    with pytest.raises(FMICallException) as exc:
+        _open_with(path, tmp_path, {"differentiator.kind": value}, log)
+    assert exc.value.status == 3  # error, from the set call
+    # the same instance is gone with the exception; a fresh one reports and runs on
+    fmu, refs, fmi3 = _open_with(path, tmp_path, {}, log)
+    try:
+        setter = fmu.setInt64 if fmi3 else fmu.setInteger
+        with pytest.raises(FMICallException) as exc:
+            setter([refs["differentiator.kind"]], [value])
+        assert exc.value.status == 3
+        getter = fmu.getInt64 if fmi3 else fmu.getInteger
+        assert list(getter([refs["differentiator.kind"]])) == [1]  # not taken
+        setter([refs["differentiator.kind"]], [2])  # a valid item is (a retune)
+        fmu.doStep(0.0, H)
+        assert list(getter([refs["differentiator.kind"]])) == [2]
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+    text = "\n".join(_fmu_log(fmu, log))
+    function = "fmi3SetInt64" if fmi3 else "fmi2SetInteger"
+    assert (
+        f"{function}: differentiator.kind (valueReference {refs['differentiator.kind']}) is an "
+        f"enumeration: {value} is not one of its items {items}; ignored"
+    ) in text
+
+
+def test_names_map_to_the_integers_and_an_unknown_name_is_refused(built_fmus, native_fmus):
+    """The hosts' one mapping (controller_fmu.export.fmi_parameter_values) and what
+    ``cosimulate`` makes of names: a run with ``"levant"`` is the run with ``2``."""
+    from controller_fmu.export import fmi_parameter_values
+    from mtn_fmu import StepReference
+    from mtn_fmu.cosim import cosimulate
+
+    for path in _controller_paths(built_fmus, native_fmus):
+        md = read_model_description(str(path))
+        mapped = fmi_parameter_values(
+            md, {"differentiator.kind": "levant", "estimator.law": 1, "control.k": 2.0}
+        )
+        assert mapped == {"differentiator.kind": 2, "estimator.law": 1, "control.k": 2.0}
+        with pytest.raises(
+            ValueError,
+            match=re.escape(
+                "differentiator.kind is an enumeration: 'Levant' is not one of its items "
+                "'linear' (1), 'levant' (2)"
+            ),
+        ):
+            fmi_parameter_values(md, {"differentiator.kind": "Levant"})
+    plant = native_fmus[("HydraulicServo", 2)]
+    controller = native_fmus[("MTNController", 2)]
+    runs = [
+        cosimulate(
+            controller,
+            plant,
+            StepReference(1.0),
+            0.005,
+            H,
+            controller_parameters={"differentiator.kind": kind},
+        ).data["u"]
+        for kind in ("levant", 2, "linear")
+    ]
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
+    with pytest.raises(ValueError, match="'linear' \\(1\\), 'levant' \\(2\\)"):
+        cosimulate(
+            controller,
+            plant,
+            StepReference(1.0),
+            0.005,
+            H,
+            controller_parameters={"differentiator.kind": "newton"},
+        )
+
+
+def test_fmpy_simulate_fmu_takes_an_enumerations_integer(built_fmus, native_fmus):
+    """``fmpy.simulate_fmu(..., start_values={"differentiator.kind": 2})`` on every
+    controller FMU: the Levant differentiator's run, the same on all three."""
+    from fmpy import simulate_fmu
+
+    firsts = []
+    for path in _controller_paths(built_fmus, native_fmus):
+        runs = [
+            simulate_fmu(
+                str(path),
+                stop_time=1e-3,
+                output_interval=H,
+                start_values={"differentiator.kind": kind, "y_ref": 1.0},
+                output=["u", "z_hat[2]"],
+            )
+            for kind in (1, 2)
+        ]
+        assert not np.array_equal(runs[0]["z_hat[2]"], runs[1]["z_hat[2]"])
+        firsts.append(runs[1]["z_hat[2]"])
+    np.testing.assert_allclose(firsts[1], firsts[0], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(firsts[2], firsts[0], rtol=1e-9, atol=1e-12)
