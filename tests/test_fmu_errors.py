@@ -225,11 +225,6 @@ BAD_PARAMETERS = [
     pytest.param({"control.k": math.nan}, "control.k must be a finite number > 0", id="k=nan"),
     pytest.param({"control.k": math.inf}, "control.k must be a finite number > 0", id="k=inf"),
     pytest.param(
-        {"estimator.law": "newton"},
-        "estimator.law must be one of ('gradient', 'least_squares'), got 'newton'",
-        id="law",
-    ),
-    pytest.param(
         {"estimator.law": "least_squares", "estimator.gain": 30.0},
         "estimator.gain too large for sample_time: h*gain*beta_s = 3 must be < 2, got 30.0",
         id="least-squares-bound",
@@ -263,6 +258,24 @@ def test_out_of_domain_parameter_is_refused_with_its_name(built_fmus, parameters
     assert err.partial is not None and len(err.partial) == 1
     assert err.partial["time"][0] == 0.0 and err.partial["y"][0] == 0.0
     assert math.isnan(err.partial["u"][0])
+    _normal_run_works(built_fmus)
+
+
+def test_an_unknown_item_name_is_refused_before_the_run_naming_the_items(built_fmus):
+    """``estimator.law`` is an FMI enumeration: ``cosimulate`` maps the names to its
+    integers and refuses another word, naming the items, before the FMU sees it (the FMU's
+    own refusal of an out-of-range integer: ``tests/test_toolchains.py``)."""
+    with pytest.raises(ValueError) as exc:
+        cosimulate(
+            *built_fmus,
+            StepReference(1.0),
+            0.01,
+            controller_parameters={"estimator.law": "newton"},
+        )
+    assert str(exc.value) == (
+        "MTNController: estimator.law is an enumeration: 'newton' is not one of its items "
+        "'gradient' (1), 'least_squares' (2) (give the name or its integer)"
+    )
     _normal_run_works(built_fmus)
 
 
