@@ -62,6 +62,7 @@ from fmpy.validation import validate_fmu
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from controller_fmu.export import fmi_parameter_values
 from controller_fmu.native.build import (
     LINUX64,
     SANITIZER_FLAGS,
@@ -189,6 +190,8 @@ class Native:
 
     def set(self, **values: Any) -> int:
         status = 0
+        # an enumeration's item by name, as the hosts map it (the integer as it is)
+        values = fmi_parameter_values(self.md, values)
         for name, value in values.items():
             kind, vr = self.types[name], [self.vr[name]]
             method = {
@@ -200,6 +203,8 @@ class Native:
                 ("Boolean", 3): "setBoolean",
                 ("String", 2): "setString",
                 ("String", 3): "setString",
+                ("Enumeration", 2): "setInteger",
+                ("Enumeration", 3): "setInt64",
             }[(kind, self.version)]
             status = max(status, self.call(method, vr, [value]))
         return status
@@ -612,17 +617,12 @@ BAD_PARAMETERS = [
     {"sample_time": math.inf},
     {"sample_time": -1e-4},
     {"differentiator.L": 0.0},
-    {"differentiator.input": "derivative"},
-    {"reference.mode": "internal"},
     {"reference.bandwidth": math.nan},
-    {"reference.start": "zero"},
     {"reference.order": 9},
     {"reference.order": 2},
     {"filter.theta": 0.0},
     {"filter.theta": -0.005},
     {"filter.order": 4},
-    {"filter.start": "warm"},
-    {"filter.zdot_source": "observer"},
     {"estimator.beta_f": -1.0},
     {"estimator.gamma": math.inf},
     {"estimator.ell": 0.0},
@@ -631,7 +631,6 @@ BAD_PARAMETERS = [
     {"estimator.beta_s": -1.0},
     {"estimator.inv_b_init": math.inf},
     {"estimator.ridge": 0.0},
-    {"estimator.law": "newton"},
     {"estimator.inv_b_min": -1e-7},
     {"estimator.law": "least_squares", "estimator.gain": 30.0},
     {"control.k": -2.0},
@@ -662,6 +661,34 @@ def test_invalid_parameter_is_the_python_message(make, overrides):
     assert ctrl.step(0.0) == ERROR
     assert ctrl.records[-1] == (ERROR, "logStatusError", "step refused: " + expected)
     assert ctrl.get(["u"]) == [0.0]
+
+
+@VERSIONS
+def test_an_enumeration_takes_only_its_items(make, version):
+    """Every enumeration parameter (the former String choices): an integer outside its
+    items is refused by the set call itself (error, the items logged, the value not taken,
+    so the initialisation that follows succeeds with the start value); each item is taken.
+    (An item given by name is mapped by the hosts: ``tests/test_toolchains.py``.)"""
+    function = "fmi2SetInteger" if version == 2 else "fmi3SetInt64"
+    for var in controller_spec().variables:
+        if not var.items:
+            continue
+        ctrl = make("MTNController", version)
+        ctrl.initialize()
+        items = ", ".join(f"{number} ('{item}')" for item, number in var.item_values())
+        setter = "setInteger" if version == 2 else "setInt64"
+        for value in (0, len(var.items) + 1):  # past the hosts' own check, to the FMU
+            assert ctrl.call(setter, [ctrl.vr[var.name]], [value]) == ERROR, var.name
+            assert ctrl.records[-1] == (
+                ERROR,
+                "logStatusError",
+                f"{function}: {var.name} (valueReference {ctrl.vr[var.name]}) is an "
+                f"enumeration: {value} is not one of its items {items}; ignored",
+            )
+        fixed = var.variability == "fixed"  # after initialisation: refused as fixed
+        for _, number in var.item_values():
+            assert ctrl.set(**{var.name: number}) == (ERROR if fixed else 0), var.name
+        assert ctrl.step(0.0) == 0, var.name
 
 
 @pytest.mark.parametrize("overrides", BAD_PARAMETERS[::6], ids=lambda o: ",".join(o))
@@ -1119,9 +1146,9 @@ def test_serialised_state_sizes(native):
 
     sizes = state_sizes(native)
     assert sizes == {
-        ("MTNController", 2): 1619,
+        ("MTNController", 2): 1582,
         ("HydraulicServo", 2): 262,
-        ("MTNController", 3): 1619,
+        ("MTNController", 3): 1582,
         ("HydraulicServo", 3): 262,
     }
     assert MTNController().layout.size == 123
