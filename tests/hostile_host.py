@@ -266,7 +266,7 @@ def _fields(host: Host, blob: bytes) -> dict[str, int]:
     at += 2 + failure
     offsets = {"mode": HEADER, "retune": HEADER + 1, "invalid": HEADER + 2, "flags": HEADER + 3}
     offsets["start_time"], offsets["failure"] = HEADER + 4, HEADER + 20
-    kinds = {"Real": 8, "Float64": 8, "Integer": 4, "Int32": 4, "Boolean": 1}
+    kinds = {"Real": 8, "Float64": 8, "Integer": 4, "Int32": 4, "Enumeration": 4, "Boolean": 1}
     for v in sorted(host.md.modelVariables, key=lambda v: v.valueReference):
         offsets[v.name] = at
         at += kinds[v.type] if v.type in kinds else 2 + blob[at]
@@ -302,11 +302,9 @@ def crafted_states(path: str, unzipdir: str) -> dict[str, Any]:
         "not initial": lambda d: d.__setitem__(f["mode"], 1),
     }
     if controller:
-        string = f["estimator.law"]
         cases |= {
             "boolean": lambda d: d.__setitem__(f["saturated"], 5),
-            "string length": lambda d: d.__setitem__(string, 200),
-            "string nul": lambda d: d.__setitem__(string + 2, 0),
+            "enumeration": lambda d: struct.pack_into("<i", d, f["estimator.law"], 7),
             "parameter": lambda d: struct.pack_into("<d", d, f["filter.theta"], -1.0),
             "structure": lambda d: d.__setitem__(portable + 6, 4),
             "counter": lambda d: struct.pack_into("<d", d, portable + 18, -1.0),
@@ -397,23 +395,22 @@ def bad_calls(path: str, unzipdir: str, longest_step: bool = True) -> dict[str, 
         f = fn("GetFloat32")
         f.argtypes = [vp, vp, size_t, vp, size_t]
         record("a type without variables", f(c, _ptr(one), 1, _ptr(values), 1))
-    # strings of any length and bytes, and NULL, for a tunable String parameter: the step
-    # after is refused with the Python core's message, the old value stays
+    # a tunable enumeration (the former String choice estimator.law): integers that are not
+    # its items, and a string, refused by the set call itself; the old value stays
     if host.identifier == "MTNController":
+        set_int = fn("SetInteger" if v == 2 else "SetInt64")
+        set_int.argtypes = [vp, vp, size_t, vp, *extra]
+        ctype = ctypes.c_int32 if v == 2 else ctypes.c_int64
         set_string = fn("SetString")
         set_string.argtypes = [vp, vp, size_t, vp, *extra]
         ref = (uint * 1)(host.vr["estimator.law"])
-        for name, text in (
-            ("string of 1 MB", b"x" * 1_000_000),
-            ("string not UTF-8", b"\xff\xfe%s%n\x80"),
-            ("string NULL", None),
-        ):
-            status = set_string(c, _ptr(ref), 1, _ptr((ctypes.c_char_p * 1)(text)), *n3)
-            k[0] += 1
-            host.feed(k[0])
-            results[name] = [status, host.step(k[0] * H), host.last()]
-            set_string(c, _ptr(ref), 1, _ptr((ctypes.c_char_p * 1)(b"gradient")), *n3)
-            results[name].append(host.answers(k[0]))
+        wrong = [("enumeration 0", 0), ("enumeration 3", 3), ("enumeration INT_MIN", -(2**31))]
+        if v == 3:  # beyond int: no item either
+            wrong.append(("enumeration 2**40", 2**40))
+        for name, value in wrong:
+            record(name, set_int(c, _ptr(ref), 1, _ptr((ctype * 1)(value)), *n3))
+        text = (ctypes.c_char_p * 1)(b"gradient")
+        record("enumeration as a string", set_string(c, _ptr(ref), 1, _ptr(text), *n3))
     # steps of any size
     for name, h in (
         ("step nan", float("nan")),
@@ -555,13 +552,13 @@ def python_fmu(path: str, unzipdir: str) -> dict[str, Any]:
         results[name] = [host.step(0.0, h), host.last(), host.answers(51)]
     far = host.slave.getReal([9999])
     results["get unknown reference"] = [far, host.last(), host.answers(52)]
-    if host.identifier == "MTNController":  # NULL is the empty string: refused at the step
+    if host.identifier == "MTNController":  # an integer that is no item: refused at the step
         law = [host.vr["estimator.law"]]
-        status = host.call("setString", law, [None])
+        status = host.call("setInteger", law, [9])
         host.feed(53)
-        results["set string NULL"] = [status, host.step(53 * H), host.last()]
-        host.call("setString", law, ["gradient"])
-        results["set string NULL"].append(host.answers(53))
+        results["set enumeration 9"] = [status, host.step(53 * H), host.last()]
+        host.call("setInteger", law, [2])
+        results["set enumeration 9"].append(host.answers(53))
     host.free_state(good)
     # a failed initialisation: its state can be saved and restored, and a reset recovers
     other = Host(path, unzipdir, "other")

@@ -144,8 +144,7 @@ CRAFTED = {  # the field made wrong -> what the refusal says (after "not a valid
 CRAFTED_CONTROLLER = {
     "model flags": "unknown controller flags 9",
     "boolean": "the value of Boolean saturated is 5, not 0 or 1",
-    "string length": "the value of String estimator.law has 200 bytes, at most 63 are kept",
-    "string nul": "the value of String estimator.law contains a NUL byte",
+    "enumeration": "the value of Enumeration estimator.law is 7, not one of 1 .. 2",
     "parameter": "its parameters are invalid: filter.theta must be a finite number > 0, got -1.0",
     "structure": "the controller state is not a ControllerState of this structure (n = 3, t = 1, "
     "mtn)",
@@ -162,6 +161,12 @@ CRAFTED_PLANT = {
     "plant x": "the plant state x[2] is not finite",
     "short state": "the plant state must be 3 float64 values",
 }
+
+
+def _law_vr() -> int:
+    from controller_fmu.variables import controller_spec
+
+    return controller_spec().value_references()["estimator.law"]
 
 
 def test_states_with_a_valid_checksum_are_checked_field_by_field(flavour):
@@ -258,13 +263,26 @@ def test_hostile_calls_are_refused_and_the_host_answers(flavour):
             assert result["step 1.5 samples"][:2] == [2, _limit_message(1.5 * 1e-4)]
             assert result["step of one sample"][0] == 0
             assert result["step of two samples"][:2] == [2, _limit_message(2e-4, t=2.0)]
-            law = "estimator.law must be one of ('gradient', 'least_squares'), got"
-            assert result["string of 1 MB"][:2] == [0, 2]
-            assert result["string of 1 MB"][2].endswith(f"{law} '{'x' * 63}...'")
-            # bytes that are not UTF-8 reach the log as '?'
-            percent = "%%" if version == 2 else "%"  # the FMI 2.0 logger takes a format
-            assert result["string not UTF-8"][2].endswith(f"{law} '??{percent}s{percent}n?'")
-            assert result["string NULL"][2].endswith(f"{law} ''")
+            # the tunable enumeration estimator.law: refused by the set call, naming its items
+            function = "fmi2SetInteger" if version == 2 else "fmi3SetInt64"
+            law = f"estimator.law (valueReference {_law_vr()})"
+            items = "1 ('gradient'), 2 ('least_squares')"
+            cases = {"enumeration 0": 0, "enumeration 3": 3, "enumeration INT_MIN": -(2**31)}
+            if version == 3:
+                cases["enumeration 2**40"] = 0  # beyond int: taken as 0, no item
+            for case, value in cases.items():
+                assert result[case] == [
+                    3,
+                    f"{function}: {law} is an enumeration: {value} is not one of its items "
+                    f"{items}; ignored",
+                    True,
+                ], case
+            setter = "fmi2SetString" if version == 2 else "fmi3SetString"
+            assert result["enumeration as a string"] == [
+                3,
+                f"{setter}: {law} cannot be set as String; ignored",
+                True,
+            ]
         else:  # the plant takes steps of any size, but not one it cannot discretise
             assert result["step 1e300"][:2] == [
                 2,
@@ -399,8 +417,13 @@ def test_python_fmus_survive_corrupted_states_and_bad_calls(built_fmus):
         assert result["after reset"][2]
     controller = report["MTNController.fmu"]
     assert controller["step 1e300"][1] == _limit_message(1e300)
-    assert controller["set string NULL"][:2] == [0, 2]
-    assert controller["set string NULL"][3]
+    # an integer that is no item of estimator.law: refused at the step, naming the items
+    assert controller["set enumeration 9"][:2] == [0, 2]
+    assert (
+        "estimator.law is an enumeration: 9 is not one of its items"
+        in (controller["set enumeration 9"][2])
+    )
+    assert controller["set enumeration 9"][3]
 
 
 def test_controller_state_bytes_reject_corruption_with_value_error():

@@ -152,12 +152,15 @@ static const char *any_string(Input *in, char *buf) {
 
 /* -- the variable table, by type ------------------------------------------------------------ */
 
-static unsigned of_type[4][N_VARIABLES];
-static size_t count_of_type[4];
+#define N_TYPES 5 /* FMU_REAL .. FMU_ENUMERATION */
+static unsigned of_type[N_TYPES][N_VARIABLES];
+static size_t count_of_type[N_TYPES];
 
 static void index_table(void) {
     size_t vr;
-    if (count_of_type[0] + count_of_type[1] + count_of_type[2] + count_of_type[3] > 0) return;
+    if (count_of_type[0] + count_of_type[1] + count_of_type[2] + count_of_type[3] +
+            count_of_type[4] > 0)
+        return;
     for (vr = 0; vr < N_VARIABLES; vr++) {
         const FmuType t = MODEL_VARIABLES[vr].type;
         of_type[t][count_of_type[t]++] = (unsigned)vr;
@@ -357,6 +360,7 @@ static void op_set(Input *in, FmuType type) {
             case FMU_INTEGER: check_status(fmi2SetInteger(host.instance, vrp, nvr, null_values ? NULL : ints)); break;
             case FMU_BOOLEAN: check_status(fmi2SetBoolean(host.instance, vrp, nvr, null_values ? NULL : bools)); break;
             case FMU_STRING: check_status(fmi2SetString(host.instance, vrp, nvr, null_values ? NULL : strings)); break;
+            case FMU_ENUMERATION: check_status(fmi2SetInteger(host.instance, vrp, nvr, null_values ? NULL : ints)); break;
         }
     }
 #else
@@ -369,6 +373,12 @@ static void op_set(Input *in, FmuType type) {
             case FMU_INTEGER: check_status(fmi3SetInt32(host.instance, vrp, nvr, null_values ? NULL : ints, nv)); break;
             case FMU_BOOLEAN: check_status(fmi3SetBoolean(host.instance, vrp, nvr, null_values ? NULL : bools, nv)); break;
             case FMU_STRING: check_status(fmi3SetString(host.instance, vrp, nvr, null_values ? NULL : strings, nv)); break;
+            case FMU_ENUMERATION: {
+                fmi3Int64 longs[MAX_ARRAY];
+                for (i = 0; i < nvr; i++) longs[i] = (fmi3Int64)ints[i] * (ints[i] & 1 ? 1 : 65537);
+                check_status(fmi3SetInt64(host.instance, vrp, nvr, null_values ? NULL : longs, nv));
+                break;
+            }
         }
         /* the types the model has none of */
         if (u8(in) % 8 == 0) {
@@ -383,7 +393,7 @@ static void op_set(Input *in, FmuType type) {
 }
 
 static void op_get(Input *in) {
-    const FmuType type = (FmuType)(u8(in) % 4);
+    const FmuType type = (FmuType)(u8(in) % N_TYPES);
     unsigned vr[MAX_ARRAY];
     const unsigned *vrp;
     const size_t nvr = value_references(in, type, vr, &vrp);
@@ -400,6 +410,7 @@ static void op_get(Input *in) {
         case FMU_INTEGER: status = fmi2GetInteger(host.instance, vrp, nvr, null_values ? NULL : ints); break;
         case FMU_BOOLEAN: status = fmi2GetBoolean(host.instance, vrp, nvr, null_values ? NULL : bools); break;
         case FMU_STRING: status = fmi2GetString(host.instance, vrp, nvr, null_values ? NULL : strings); break;
+        case FMU_ENUMERATION: status = fmi2GetInteger(host.instance, vrp, nvr, null_values ? NULL : ints); break;
     }
 #else
     fmi3Boolean bools[MAX_ARRAY];
@@ -410,6 +421,11 @@ static void op_get(Input *in) {
         case FMU_INTEGER: status = fmi3GetInt32(host.instance, vrp, nvr, null_values ? NULL : ints, nv); break;
         case FMU_BOOLEAN: status = fmi3GetBoolean(host.instance, vrp, nvr, null_values ? NULL : bools, nv); break;
         case FMU_STRING: status = fmi3GetString(host.instance, vrp, nvr, null_values ? NULL : strings, nv); break;
+        case FMU_ENUMERATION: {
+            fmi3Int64 longs[MAX_ARRAY];
+            status = fmi3GetInt64(host.instance, vrp, nvr, null_values ? NULL : longs, nv);
+            break;
+        }
     }
     if (u8(in) % 8 == 0) {
         uint8_t bytes[MAX_ARRAY * 8];
@@ -710,7 +726,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
                 check_status(FMI_(ExitInitializationMode)(host.instance));
                 break;
             case OP_SET_REAL: op_set(&in, FMU_REAL); break;
-            case OP_SET_INTEGER: op_set(&in, FMU_INTEGER); break;
+            case OP_SET_INTEGER: op_set(&in, u8(&in) % 2 ? FMU_ENUMERATION : FMU_INTEGER); break;
             case OP_SET_BOOLEAN: op_set(&in, FMU_BOOLEAN); break;
             case OP_SET_STRING: op_set(&in, FMU_STRING); break;
             case OP_GET: op_get(&in); break;
