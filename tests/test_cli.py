@@ -271,7 +271,7 @@ def test_ssp_carries_the_parameter_overrides(built_fmus, tmp_path, capsys):
         *("--set-controller", "control.k=2.5"),
         *("--set-controller", "differentiator.taylor=false"),
         *("--set-controller", "filter.order=2"),
-        *("--set-controller", "reference.start=measurement"),
+        *("--set-controller", "reference.start=reference"),  # an enumeration, by name
         *("--set-plant", "m=40.0"),
     )
     assert f"ssp: {ssp}" in capsys.readouterr().out
@@ -281,7 +281,7 @@ def test_ssp_carries_the_parameter_overrides(built_fmus, tmp_path, capsys):
             "control.k": ("Real", "2.5"),
             "differentiator.taylor": ("Boolean", "false"),
             "filter.order": ("Integer", "2"),
-            "reference.start": ("String", "measurement"),
+            "reference.start": ("Integer", "2"),  # the item's integer
         },
         "plant": {"m": ("Real", "40.0")},
     }

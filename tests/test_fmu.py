@@ -424,3 +424,48 @@ def _starts() -> dict:
         for v in controller_spec().variables
         if v.causality == "parameter" and v.name != "control.k"
     }
+
+
+def test_a_parameters_file_names_an_enumerations_item(tmp_path):
+    """``mtn-fmu build --parameters FILE.toml`` with ``differentiator.kind = "levant"``
+    (a name, as the tuner writes them) or ``= 2`` (its integer): the FMU's start value is
+    item 2 and it runs as the core with the Levant differentiator; an unknown name is
+    refused naming the items."""
+    from controller_fmu.variables import parameters_from_file_values
+    from mtn_fmu.cli import main
+
+    runs = []
+    for label, text in (("name", '"levant"'), ("integer", "2")):
+        toml = tmp_path / f"{label}.toml"
+        toml.write_text(f'[parameters]\n"differentiator.kind" = {text}\n')
+        out = tmp_path / label
+        args = ["build", "--no-native", "--output-dir", str(out), "--parameters", str(toml)]
+        assert main(args) == 0
+        controller, plant = out / "MTNController.fmu", out / "HydraulicServo.fmu"
+        md = read_model_description(str(controller))
+        (kind,) = [v for v in md.modelVariables if v.name == "differentiator.kind"]
+        assert kind.type == "Enumeration" and kind.start == "2"
+        config = zipfile.ZipFile(controller).read("resources/mtn_build.json")
+        assert b'"differentiator.kind": "levant"' in config
+        runs.append(cosimulate(controller, plant, StepReference(), 0.005)["u"])
+    core = simulate_closed_loop(
+        MTNController(params=MTNParameters().replace({"differentiator.kind": "levant"})),
+        HydraulicServo(),
+        StepReference(),
+        0.005,
+    )["u"]
+    np.testing.assert_array_equal(runs[0], runs[1])
+    scale = max(1.0, float(np.abs(core).max()))  # as the test of the default loop above
+    assert np.abs(runs[0] - core).max() <= 1e-9 * scale
+    default = cosimulate(
+        controller.parent.parent / "name" / "MTNController.fmu",
+        plant,
+        StepReference(),
+        0.005,
+        controller_parameters={"differentiator.kind": 1},
+    )
+    assert not np.array_equal(default["u"], core)  # the choice matters in these 5 ms
+    params = parameters_from_file_values({"differentiator.kind": 2}, ControllerStructure())
+    assert params.differentiator.kind == "levant"
+    with pytest.raises(ValueError, match=r"'Levant' is not one of its items 'linear' \(1\)"):
+        parameters_from_file_values({"differentiator.kind": "Levant"}, ControllerStructure())

@@ -238,6 +238,26 @@ def test_invalid_parameter_stops_the_run_with_the_fmus_message(fmus, kind):
         assert "filter.theta must be a finite number > 0, got -1.0" in str(exc.value)
 
 
+@pytest.mark.parametrize("kind", ["native", "python"])
+def test_an_enumeration_start_value_is_refused_saying_what_to_do(fmus, kind):
+    """libcosim 0.11 ignores FMI 2.0 enumeration variables (it warns "FMI 2.0 Enumeration
+    variable type not supported", and the variable is not in its list): a start value for
+    one is refused before the run, naming the way that works (the FMU's start value)."""
+    with pytest.raises(ValueError) as exc:
+        cosimulate_libcosim(
+            fmus[f"{kind} controller"],
+            fmus["native plant"],
+            0.01,
+            H,
+            controller_parameters={"differentiator.kind": "levant"},
+        )
+    assert str(exc.value) == (
+        "MTNController: differentiator.kind is an FMI enumeration, which this host (OSP "
+        "libcosim 0.11) ignores and cannot set: build the FMU with that start value "
+        "(mtn-fmu build --parameters FILE.toml) or run the loop with mtn-fmu cosim"
+    )
+
+
 def test_a_diverging_loop_stops_with_an_error(fmus):
     """A nu-loop pole at ``k * rate = 1e5`` rad/s, beyond what 0.1 ms samples can hold: the
     controller refuses the step (discard), and libcosim stops the run."""
