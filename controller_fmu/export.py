@@ -145,7 +145,8 @@ def enumeration_value(name: str, items: Iterable[tuple[str, int]], value: Any) -
     items : iterable of (str, int)
         The enumeration's items, ``(name, value)``.
     value : str or int
-        An item's name (``"levant"``) or value (``2``).
+        An item's name (``"levant"``) or value (``2``, or ``"2"`` as a model description's
+        ``start`` reads).
 
     Raises
     ------
@@ -155,6 +156,8 @@ def enumeration_value(name: str, items: Iterable[tuple[str, int]], value: Any) -
     table = dict(items)
     if isinstance(value, str) and value in table:
         return table[value]
+    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        value = int(value)  # a start value as a model description writes it ("2")
     if (
         not isinstance(value, (bool, str))
         and isinstance(value, (int, float))
