@@ -273,7 +273,8 @@ def test_fmi3_gives_the_fmi2_figures(fmus):
 
 
 def test_fmi3_parameters_and_errors(fmus):
-    # a Float64 plant parameter, Int32, Boolean and String controller parameters (FMI 3.0)
+    # a Float64 plant parameter, Int32, Boolean and Enumeration (by name) controller
+    # parameters (FMI 3.0)
     kwargs = {
         "plant_parameters": {"m": 45.0},
         "controller_parameters": {
