@@ -390,3 +390,18 @@ def test_scenario_readme_figures_full(built_fmus, native_fmus):
     _check_bands(found, FULL_SMALLEST)
     _readme_lines(metrics_table(found))
     _readme_lines(verdict_table(found))
+
+
+def test_a_scenario_names_an_enumerations_item(tmp_path, capsys):
+    """``"differentiator.kind" = "levant"`` in a scenario: the FMU's enumeration set by
+    the item's name (a real run, off the default's golden); an unknown name is refused
+    naming the items."""
+    body = '[controller.parameters]\n"differentiator.kind" = "levant"\n' + LOOSE
+    path = _derived(tmp_path, "levant", body)
+    code, _, err = _regress(capsys, str(path), "--report-dir", str(tmp_path / "r"))
+    assert code == 1 and "FAILED levant" in err, err
+    assert "y:" in err and "outside the band" in err  # it ran, with another observer
+    path = _derived(tmp_path, "typo", '[controller.parameters]\n"differentiator.kind" = "Levant"\n')
+    code, _, err = _regress(capsys, str(path), "--report-dir", str(tmp_path / "t"))
+    assert code != 0
+    assert "'Levant' is not one of its items 'linear' (1), 'levant' (2)" in err, err
