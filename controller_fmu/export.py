@@ -33,6 +33,7 @@ __all__ = [
     "enumeration_value",
     "fmi_parameter_values",
     "package_fmu",
+    "ssp_parameter_values",
     "write_model_description",
 ]
 
@@ -221,6 +222,42 @@ def fmi_parameter_values(
         if name in declared:
             items = ((item.name, int(item.value)) for item in declared[name].items)
             out[name] = enumeration_value(f"{model}: {name}", items, value)
+    return out
+
+
+def ssp_parameter_values(
+    ssp_file: str | Path, *, host_sets_enumerations: bool = True
+) -> dict[str, dict[str, Any]]:
+    """The parameter bindings of an SSP archive, ``{component: {variable: value}}``, each
+    checked by :func:`fmi_parameter_values` against the component's FMU in the archive.
+
+    ``host_sets_enumerations=False`` (OSP libcosim 0.11's SSP loader, which ignores a
+    binding of an FMI 2.0 enumeration and runs with the FMU's start value, measured) refuses
+    a file that binds one, instead of a silently different run.
+
+    Raises
+    ------
+    ValueError
+        As :func:`fmi_parameter_values`.
+    """
+    import io
+
+    from fmpy import read_model_description
+    from fmpy.ssp.ssd import read_ssd
+
+    out: dict[str, dict[str, Any]] = {}
+    with zipfile.ZipFile(ssp_file) as archive:
+        for element in read_ssd(str(ssp_file)).system.elements:
+            bound = {
+                p.name: p.value
+                for binding in element.parameterBindings
+                for values in binding.parameterValues
+                for p in values.parameters
+            }
+            description = read_model_description(io.BytesIO(archive.read(element.source)))
+            out[element.name] = fmi_parameter_values(
+                description, bound, host_sets_enumerations=host_sets_enumerations
+            )
     return out
 
 

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from controller_fmu.export import fmi_parameter_values
+from controller_fmu.export import fmi_parameter_values, ssp_parameter_values
 from mtn_fmu.cosim import CosimulationError, CosimulationResult, FmuLoadError
 
 __all__ = [
@@ -370,6 +370,7 @@ def simulate_ssp_libcosim(
     path = Path(ssp_file)
     if not path.is_file():
         raise FmuLoadError(f"SSP file not found: {path}")
+    ssp_parameter_values(path, host_sets_enumerations=False)  # its loader ignores enumerations
     with tempfile.TemporaryDirectory(prefix="mtn_ssp_") as tmp:
         with zipfile.ZipFile(path) as z:
             z.extractall(tmp)

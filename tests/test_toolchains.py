@@ -493,6 +493,51 @@ def test_the_ssp_runs_in_libcosims_ssp_loader_one_sample_late(ssp_run, delayed_c
     assert np.abs(result["plant.y"] - delayed_cosim["y"]).max() > 1e-3
 
 
+def test_an_ssp_binds_an_enumeration_by_its_integer(native_fmus, tmp_path):
+    """``write_ssp(..., controller_parameters={"differentiator.kind": "levant"})``: an
+    ``ssv:Integer`` 2 binding, which FMPy's SSP master applies (its run is the delayed
+    ``cosimulate`` with Levant's differentiator, to the last bits), and which libcosim's
+    loader would ignore (measured: its run was the default's): it refuses the file."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    from controller_fmu.export import ssp_parameter_values
+    from mtn_fmu import StepReference
+    from mtn_fmu.cosim import cosimulate
+    from mtn_fmu.libcosim import simulate_ssp_libcosim
+    from mtn_fmu.ssp import fmpy_parameter_set, write_ssp
+
+    controller, plant = native_fmus[("MTNController", 2)], native_fmus[("HydraulicServo", 2)]
+    levant = {"differentiator.kind": "levant"}
+    ssp = write_ssp(
+        tmp_path / "levant.ssp",
+        controller,
+        plant,
+        controller_parameters=levant,
+        stop_time=0.01,
+        step_size=H,
+        reference_value=1.0,
+    )
+    assert ssp_parameter_values(ssp)["controller"]["differentiator.kind"] == 2
+    result = simulate_ssp(
+        str(ssp), stop_time=0.01, step_size=H, parameter_set=fmpy_parameter_set(ssp)
+    )
+    delayed = cosimulate(
+        controller,
+        plant,
+        StepReference(1.0),
+        0.01,
+        H,
+        controller_parameters=levant,
+        measurement_delay=1,
+    ).data
+    default = cosimulate(controller, plant, StepReference(1.0), 0.01, H, measurement_delay=1).data
+    n = len(result)
+    np.testing.assert_allclose(result["plant.y"], delayed["y"][:n], rtol=0, atol=1e-12)
+    assert np.abs(result["plant.y"] - default["y"][:n]).max() > 1e-6  # the binding counts
+    with pytest.raises(ValueError, match=r"differentiator\.kind is an FMI enumeration, which"):
+        simulate_ssp_libcosim(ssp, 0.01)
+
+
 def test_libcosims_loader_refuses_an_open_system_with_a_clear_error(native_fmus, tmp_path):
     """A time-varying reference keeps the system input ``y_ref`` (for FMPy's ``input``),
     which libcosim's loader cannot take: a load error, not a crash."""
