@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from controller_fmu.export import FmuSpec, package_fmu
+from controller_fmu.export import FmuSpec, format_start, package_fmu
 from controller_fmu.variables import controller_spec
 from mtn_fmu.parameters import ControllerStructure, MTNParameters
 
@@ -33,8 +33,14 @@ def variable_table_markdown(spec: FmuSpec) -> str:
     ]
     for v in spec.variables:
         start = "" if v.start is None else f"`{v.start!r}`"
+        kind = v.type
+        if v.items:  # the items, and the start's integer
+            kind += f" `{v.declared_type}`: " + ", ".join(
+                f"{number} `{item}`" for item, number in v.item_values()
+            )
+            start += f" ({format_start(v)})"
         rows.append(
-            f"| `{v.name}` | {v.causality} | {v.variability} | {v.type} | {start} | {v.unit} "
+            f"| `{v.name}` | {v.causality} | {v.variability} | {kind} | {start} | {v.unit} "
             f"| {v.description} |"
         )
     return "\n".join(rows)

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import uuid
 import zipfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -31,11 +32,14 @@ __all__ = [
     "DefaultExperimentSpec",
     "FmuSpec",
     "FmuVariable",
+    "enumeration_value",
+    "fmi_parameter_values",
     "package_fmu",
+    "ssp_parameter_values",
     "write_model_description",
 ]
 
-VariableType = Literal["Real", "Integer", "Boolean", "String"]
+VariableType = Literal["Real", "Integer", "Boolean", "String", "Enumeration"]
 
 #: Name of the JSON file in ``resources/`` with the build-time options of an FMU.
 BUILD_CONFIG = "mtn_build.json"
@@ -69,10 +73,30 @@ class FmuVariable:
     #: none (computed in ``doStep``, no direct feedthrough), ``None`` not declared (which
     #: FMI reads as "depends on every input")
     dependencies: tuple[str, ...] | None = None
+    #: Enumerations only: the item names, item ``i + 1`` is ``items[i]`` (FMI
+    #: ``<Item name=.. value=..>``); ``start`` is a name. Set as an integer (FMI 2.0
+    #: ``fmi2SetInteger``, FMI 3.0 ``fmi3SetInt64``).
+    items: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.dependencies is not None and self.causality != "output":
             raise InputError(f"{self.name}: only an output declares dependencies")
+        if (self.type == "Enumeration") != bool(self.items):
+            raise InputError(f"{self.name}: an Enumeration, and only it, has items")
+        if self.items and self.start is not None and self.start not in self.items:
+            raise InputError(f"{self.name}: start {self.start!r} is not one of {self.items}")
+
+    @property
+    def declared_type(self) -> str:
+        """The name of an enumeration's type (``differentiator.kind`` ->
+        ``DifferentiatorKind``); empty for the other types."""
+        if not self.items:
+            return ""
+        return "".join(part.capitalize() for part in re.split(r"[._\[\]]+", self.name) if part)
+
+    def item_values(self) -> tuple[tuple[str, int], ...]:
+        """An enumeration's ``(name, value)`` items: values ``1 .. len(items)``."""
+        return tuple((name, i) for i, name in enumerate(self.items, start=1))
 
     @property
     def initial(self) -> str | None:
@@ -114,9 +138,137 @@ class FmuSpec:
         return {v.name: i for i, v in enumerate(self.variables)}
 
 
+def enumeration_value(name: str, items: Iterable[tuple[str, int]], value: Any) -> int:
+    """The integer of an enumeration item given by its ``name`` or its integer ``value``.
+
+    Parameters
+    ----------
+    name : str
+        The variable (for the message).
+    items : iterable of (str, int)
+        The enumeration's items, ``(name, value)``.
+    value : str or int
+        An item's name (``"levant"``) or value (``2``, or ``"2"`` as a model description's
+        ``start`` reads).
+
+    Raises
+    ------
+    ValueError
+        ``value`` is neither; the message names the allowed items.
+    """
+    table = dict(items)
+    if isinstance(value, str) and value in table:
+        return table[value]
+    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        value = int(value)  # a start value as a model description writes it ("2")
+    if (
+        not isinstance(value, (bool, str))
+        and isinstance(value, (int, float))
+        and value in table.values()
+    ):
+        return int(value)
+    allowed = ", ".join(f"{item!r} ({number})" for item, number in table.items())
+    raise InputError(
+        f"{name} is an enumeration: {value!r} is not one of its items {allowed} "
+        "(give the name or its integer)"
+    )
+
+
+def fmi_parameter_values(
+    model_description: Any, values: Mapping[str, Any], *, host_sets_enumerations: bool = True
+) -> dict[str, Any]:
+    """``values`` as an FMU takes them: each enumeration's item name (``"levant"``)
+    replaced by its integer from the FMU's model description, the other values as given.
+
+    The one place where a host (``cosimulate``, libcosim, SSP parameter sets) maps the
+    names of parameter files and scenarios onto an FMU's enumerations.
+
+    Parameters
+    ----------
+    model_description : fmpy.model_description.ModelDescription or path
+        Of the FMU (FMI 2.0 or 3.0), as :func:`fmpy.read_model_description` reads it, or
+        the FMU's path.
+    values : mapping
+        ``{variable name: value}``; names not in the FMU are passed through (the caller
+        reports them).
+    host_sets_enumerations : bool
+        ``False`` for a host that cannot set an enumeration (OSP libcosim 0.11 ignores FMI
+        2.0 enumeration variables, measured): a value for one is refused, saying what to
+        do instead.
+
+    Raises
+    ------
+    ValueError
+        A value that is not an item of its enumeration (the message names the items), or
+        any value for an enumeration when ``host_sets_enumerations`` is false.
+    """
+    if isinstance(model_description, (str, Path)):
+        from fmpy import read_model_description
+
+        model_description = read_model_description(str(model_description))
+    model = model_description.modelName
+    declared = {
+        v.name: v.declaredType
+        for v in model_description.modelVariables
+        if v.type == "Enumeration" and v.declaredType is not None
+    }
+    if not host_sets_enumerations and declared.keys() & values.keys():
+        names = ", ".join(name for name in values if name in declared)
+        raise InputError(
+            f"{model}: {names} is an FMI enumeration, which this host (OSP libcosim 0.11) "
+            "ignores and cannot set: build the FMU with that start value (mtn-fmu build "
+            "--parameters FILE.toml) or run the loop with mtn-fmu cosim"
+        )
+    out = dict(values)
+    for name, value in values.items():
+        if name in declared:
+            items = ((item.name, int(item.value)) for item in declared[name].items)
+            out[name] = enumeration_value(f"{model}: {name}", items, value)
+    return out
+
+
+def ssp_parameter_values(
+    ssp_file: str | Path, *, host_sets_enumerations: bool = True
+) -> dict[str, dict[str, Any]]:
+    """The parameter bindings of an SSP archive, ``{component: {variable: value}}``, each
+    checked by :func:`fmi_parameter_values` against the component's FMU in the archive.
+
+    ``host_sets_enumerations=False`` (OSP libcosim 0.11's SSP loader, which ignores a
+    binding of an FMI 2.0 enumeration and runs with the FMU's start value, measured) refuses
+    a file that binds one, instead of a silently different run.
+
+    Raises
+    ------
+    ValueError
+        As :func:`fmi_parameter_values`.
+    """
+    import io
+
+    from fmpy import read_model_description
+    from fmpy.ssp.ssd import read_ssd
+
+    out: dict[str, dict[str, Any]] = {}
+    with zipfile.ZipFile(ssp_file) as archive:
+        for element in read_ssd(str(ssp_file)).system.elements:
+            bound = {
+                p.name: p.value
+                for binding in element.parameterBindings
+                for values in binding.parameterValues
+                for p in values.parameters
+            }
+            description = read_model_description(io.BytesIO(archive.read(element.source)))
+            out[element.name] = fmi_parameter_values(
+                description, bound, host_sets_enumerations=host_sets_enumerations
+            )
+    return out
+
+
 def format_start(var: FmuVariable) -> str:
-    """A ``start`` attribute as FMI writes it (``INF``, ``true``, shortest float repr)."""
+    """A ``start`` attribute as FMI writes it (``INF``, ``true``, shortest float repr; an
+    enumeration's item by its integer)."""
     value = var.start
+    if var.type == "Enumeration":
+        return str(enumeration_value(var.name, var.item_values(), value))
     if var.type == "Real":
         x = float(value)  # type: ignore[arg-type]
         if math.isinf(x):
@@ -160,6 +312,14 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
         defs = SubElement(root, "UnitDefinitions")
         for unit in units:
             SubElement(defs, "Unit", {"name": unit})
+    enumerations = [v for v in spec.variables if v.items]
+    if enumerations:
+        types = SubElement(root, "TypeDefinitions")
+        for var in enumerations:
+            simple = SubElement(types, "SimpleType", {"name": var.declared_type})
+            node = SubElement(simple, "Enumeration")
+            for item, number in var.item_values():
+                SubElement(node, "Item", {"name": item, "value": str(number)})
     cats = SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         SubElement(cats, "Category", {"name": name, "description": text})
@@ -192,6 +352,8 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
             attrs["initial"] = var.initial
         sv = SubElement(mv, "ScalarVariable", attrs)
         type_attrs: dict[str, str] = {}
+        if var.items:
+            type_attrs["declaredType"] = var.declared_type
         if var.start is not None:
             type_attrs["start"] = format_start(var)
         if var.unit:

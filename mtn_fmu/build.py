@@ -59,6 +59,12 @@ def variable_docs() -> str:
         "",
         "Generated from the variable tables (`mtn-fmu docs`); do not edit by hand.",
         "Value references are the row numbers, from 0.",
+        "",
+        "A parameter that chooses from a fixed set is an FMI enumeration (FMI 2.0",
+        "`TypeDefinitions/SimpleType/Enumeration`, FMI 3.0 `EnumerationType`): its items are",
+        "listed with their integers, which `fmi2SetInteger` / `fmi3SetInt64` take; the",
+        "project's tools (`mtn-fmu cosim`, parameter files, scenarios, SSP) also take the",
+        "item's name. Any other integer is refused.",
     ]
     for spec in (controller_spec(), plant_spec()):
         parts += ["", f"## {spec.model_identifier}", "", spec.description, ""]

@@ -40,6 +40,7 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 from numpy.typing import NDArray
 
+from controller_fmu.export import fmi_parameter_values, ssp_parameter_values
 from mtn_fmu.cosim.loader import FmuLoadError, initialize, load_fmu
 from mtn_fmu.cosim.runner import CosimulationError, CosimulationResult
 from mtn_fmu.cosim.ssp import OSP
@@ -243,6 +244,7 @@ def run_libcosim(
             (plant, dict(loop.plant_parameters)),
         )
         for slave, values in starts:
+            values = fmi_parameter_values(slave.path, values, host_sets_enumerations=False)
             for name, value in values.items():
                 _set_start(execution, slave, name, value)
             _check_initialisation(slave.path, slave.name, values)
@@ -364,6 +366,7 @@ def simulate_ssp_libcosim(
     path = Path(ssp_file)
     if not path.is_file():
         raise FmuLoadError(f"SSP file not found: {path}")
+    ssp_parameter_values(path, host_sets_enumerations=False)  # its loader ignores enumerations
     with tempfile.TemporaryDirectory(prefix="mtn_ssp_") as tmp:
         with zipfile.ZipFile(path) as z:
             z.extractall(tmp)

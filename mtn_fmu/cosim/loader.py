@@ -26,6 +26,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi3 import FMU3Slave
 
+from controller_fmu.export import fmi_parameter_values
 from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import ParameterValue
 
@@ -283,6 +284,7 @@ def set_start_values(fmu: LoadedFmu, values: Mapping[str, ParameterValue]) -> No
         An unknown variable, or a value that is not of its type.
     """
     require_variables(fmu, list(values), "parameter override")
+    values = fmi_parameter_values(fmu.description, values)  # enumerations' names -> integers
     inst = fmu.instance
     for name, value in values.items():
         vr, kind = fmu.refs[name]

@@ -32,6 +32,7 @@ from xml.etree.ElementTree import Element, SubElement, register_namespace, tostr
 from fmpy import read_model_description
 from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
 
+from controller_fmu.export import fmi_parameter_values
 from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import ParameterValue
 
@@ -156,6 +157,7 @@ def write_ssp(
             _connector(cc, n, "input")
         for n in dict.fromkeys(outputs):
             _connector(cc, n, "output")
+        values = fmi_parameter_values(fmu, values)
         _parameter_bindings(comp, name, values, _variable_types(fmu))
     connections = SubElement(system, _q(SSD, "Connections"))
 
