@@ -58,7 +58,7 @@ class Stepper:
         self.fmu = load_fmu(path, name, log=[])
         initialize(self.fmu)
         self.version = self.fmu.version
-        self.vr = {name: vr for name, (vr, _) in self.fmu.refs.items()}
+        self.vr = self.fmu.value_references
         self.slave: Any = self.fmu.instance
         raw = ctypes.CDLL(self.slave.dll._name)  # the same library, pointers of our own
         prefix = "fmi2" if self.version == 2 else "fmi3"

@@ -23,19 +23,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 from xml.dom import minidom
-from xml.etree.ElementTree import Element, SubElement, tostring
+from xml.etree.ElementTree import Element, SubElement, fromstring, tostring
 
 from mtn_fmu.errors import InputError, RunError
 
 __all__ = [
     "BUILD_CONFIG",
+    "BUILD_OPTIONS_PATH",
     "DefaultExperimentSpec",
     "FmuSpec",
     "FmuVariable",
     "enumeration_value",
     "fmi_parameter_values",
     "package_fmu",
+    "read_build_options",
     "ssp_parameter_values",
+    "write_build_options",
     "write_model_description",
 ]
 
@@ -263,6 +266,39 @@ def ssp_parameter_values(
     return out
 
 
+#: Where a model description keeps the build options, per FMI version: FMI 2.0's vendor
+#: annotation of this tool, FMI 3.0's annotation of its type.
+BUILD_OPTIONS_PATH = {
+    2: ("VendorAnnotations", "Tool", {"name": "mtn-fmu"}),
+    3: ("Annotations", "Annotation", {"type": "mtn-fmu"}),
+}
+
+
+def write_build_options(root: Element, options: Mapping[str, Any], fmi_version: int) -> None:
+    """Record ``options`` (``n``, ``t``, ``approximator``, ...: what the binary was built
+    for) in the model description ``root`` at :data:`BUILD_OPTIONS_PATH`; nothing if empty.
+    """
+    if not options:
+        return
+    outer, inner, attrs = BUILD_OPTIONS_PATH[fmi_version]
+    node = SubElement(SubElement(root, outer), inner, attrs)
+    build = SubElement(node, "BuildOptions")
+    for key, value in options.items():
+        SubElement(build, "Option", {"name": key, "value": str(value)})
+
+
+def read_build_options(model_description: str | bytes) -> dict[str, str]:
+    """The build options a model description (its XML text) records, FMI 2.0 or 3.0;
+    empty for an FMU this project did not build."""
+    root = fromstring(model_description)
+    found: dict[str, str] = {}
+    for outer, inner, attrs in BUILD_OPTIONS_PATH.values():
+        (key, value), = attrs.items()
+        where = f"./{outer}/{inner}[@{key}='{value}']/BuildOptions/Option"
+        found |= {o.get("name", ""): o.get("value", "") for o in root.iterfind(where)}
+    return found
+
+
 def format_start(var: FmuVariable) -> str:
     """A ``start`` attribute as FMI writes it (``INF``, ``true``, shortest float repr; an
     enumeration's item by its integer)."""
@@ -333,12 +369,7 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
             "stepSize": repr(ex.step_size),
         },
     )
-    if spec.build_options:
-        annotations = SubElement(root, "VendorAnnotations")
-        tool = SubElement(annotations, "Tool", {"name": "mtn-fmu"})
-        build = SubElement(tool, "BuildOptions")
-        for key, value in spec.build_options.items():
-            SubElement(build, "Option", {"name": key, "value": str(value)})
+    write_build_options(root, spec.build_options, fmi_version=2)
     mv = SubElement(root, "ModelVariables")
     for vr, var in enumerate(spec.variables):
         attrs = {

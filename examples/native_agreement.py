@@ -75,7 +75,7 @@ class RawFmu:
         self.fmu = load_fmu(path, name, log=[])
         initialize(self.fmu)
         self.version = self.fmu.version
-        self.vr = {name: vr for name, (vr, _) in self.fmu.refs.items()}
+        self.vr = self.fmu.value_references
         self.slave: Any = self.fmu.instance
         dll, comp = self.slave.dll, ctypes.c_void_p(self.slave.component)
         prefix, real = ("fmi2", "Real") if self.version == 2 else ("fmi3", "Float64")

@@ -60,6 +60,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mtn_fmu.errors import InputError
+from mtn_fmu.validation import is_number, require
 
 __all__ = [
     "TrajectoryShaper",
@@ -76,13 +77,8 @@ STATE_SIZE = 4
 
 
 def _check_limit(name: str, value: float) -> None:
-    if not (
-        isinstance(value, (int, float, np.floating))
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-        and value >= 0
-    ):
-        raise InputError(f"{name} must be a finite number >= 0 (0: no limit), got {value!r}")
+    ok = is_number(value) and math.isfinite(value) and value >= 0
+    require(ok, name, "must be a finite number >= 0 (0: no limit)", value)
 
 
 @dataclass(frozen=True)

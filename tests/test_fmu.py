@@ -468,3 +468,18 @@ def test_a_parameters_file_names_an_enumerations_item(tmp_path):
     assert params.differentiator.kind == "levant"
     with pytest.raises(ValueError, match=r"'Levant' is not one of its items 'linear' \(1\)"):
         parameters_from_file_values({"differentiator.kind": "Levant"}, ControllerStructure())
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_build_options_are_written_and_read_in_one_place(fmi_version):
+    """The build options (what the binary was built for) round-trip through the one writer
+    and reader, at FMI 2.0's and FMI 3.0's place; a model description without them reads
+    as empty."""
+    from xml.etree.ElementTree import Element, tostring
+
+    from controller_fmu.export import read_build_options, write_build_options
+
+    root = Element("fmiModelDescription")
+    write_build_options(root, {"n": 2, "t": 4, "approximator": "rbf"}, fmi_version)
+    assert read_build_options(tostring(root)) == {"n": "2", "t": "4", "approximator": "rbf"}
+    assert read_build_options(tostring(Element("fmiModelDescription"))) == {}

@@ -10,7 +10,7 @@ Layers, lowest first (the README's Layout table):
    slaves, the native build) and ``plant_models`` (the plants and their FMUs);
 2. the tools that drive FMUs: ``mtn_fmu.cosim`` (loader, runner, masters),
    ``mtn_fmu.studies``, ``mtn_fmu.commissioning``, ``mtn_fmu.build`` (every FMU the project
-   makes), ``mtn_fmu.fuzz`` (every native FMU's fuzzers), ``mtn_fmu.tune``;
+   makes), ``mtn_fmu.fuzz`` (every native FMU's fuzzers);
 3. the command line, ``mtn_fmu.cli``.
 """
 

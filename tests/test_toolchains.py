@@ -499,8 +499,8 @@ def test_an_ssp_binds_an_enumeration_by_its_integer(native_fmus, tmp_path):
     ``cosimulate`` with Levant's differentiator, to the last bits), and which libcosim's
     loader would ignore (measured: its run was the default's): it refuses the file."""
     from fmpy.ssp.simulation import simulate_ssp
-    from mtn_fmu.libcosim import simulate_ssp_libcosim
-    from mtn_fmu.ssp import fmpy_parameter_set, write_ssp
+    from mtn_fmu.cosim.libcosim import simulate_ssp_libcosim
+    from mtn_fmu.cosim.ssp import fmpy_parameter_set, write_ssp
 
     from controller_fmu.export import ssp_parameter_values
     from mtn_fmu import StepReference

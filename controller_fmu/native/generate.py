@@ -39,6 +39,7 @@ from controller_fmu.export import (
     format_start,
     model_description_xml,
     pretty_xml,
+    write_build_options,
 )
 from mtn_fmu import __version__
 from mtn_fmu.errors import InputError, RunError
@@ -362,12 +363,7 @@ def model_description_fmi3(model: NativeModel, token: str) -> str:
     for vr in outputs:
         if table[vr].initial == "calculated":
             SubElement(structure, "InitialUnknown", {"valueReference": str(vr), "dependencies": ""})
-    if spec.build_options:
-        annotations = SubElement(root, "Annotations")
-        annotation = SubElement(annotations, "Annotation", {"type": "mtn-fmu"})
-        build = SubElement(annotation, "BuildOptions")
-        for key, value in spec.build_options.items():
-            SubElement(build, "Option", {"name": key, "value": str(value)})
+    write_build_options(root, spec.build_options, fmi_version=3)
     return pretty_xml(root)
 
 

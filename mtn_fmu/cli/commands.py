@@ -16,6 +16,7 @@ from xml.etree import ElementTree
 from fmpy.util import write_csv
 from fmpy.validation import validate_fmu
 
+from controller_fmu.export import read_build_options
 from controller_fmu.native.build import build_native_fmu, controller_model
 from controller_fmu.native.toolchain import LINUX64, platform_report, select_platforms
 from controller_fmu.variables import parameter_values, parameters_from_file_values
@@ -383,17 +384,9 @@ def _fmu_structure(path: Path):
 
     try:
         with zipfile.ZipFile(path) as z:
-            root = ElementTree.fromstring(z.read("modelDescription.xml"))
+            options = read_build_options(z.read("modelDescription.xml"))
     except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError) as exc:
         raise UsageError(f"{path} is not a valid FMU: {exc}") from exc
-    options = {
-        o.get("name"): o.get("value")
-        for where in (
-            ".//VendorAnnotations/Tool[@name='mtn-fmu']",  # FMI 2.0
-            ".//Annotations/Annotation[@type='mtn-fmu']",  # FMI 3.0
-        )
-        for o in root.iterfind(f"{where}/BuildOptions/Option")
-    }
     if not options:
         raise UsageError(f"{path} was not built by mtn-fmu (no BuildOptions): give its parameters")
     return ControllerStructure(

@@ -6,12 +6,12 @@ turns them into its options."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from mtn_fmu.errors import InputError, RunError
 from mtn_fmu.parameters import ParameterValue
+from mtn_fmu.validation import require, require_integer, require_number
 
 __all__ = [
     "DEFAULT_BANDWIDTH",
@@ -91,25 +91,26 @@ class TuneRequest:
         object.__setattr__(self, "plant_fmu", Path(self.plant_fmu))
         object.__setattr__(self, "plant_parameters", tuple(self.plant_parameters))
 
-        def need(ok: bool, text: str) -> None:
-            if not ok:
-                raise TuneInputError(text)
+        # the project's checks (mtn_fmu.validation), raising TuneInputError
+        def error(name: str, problem: str) -> TuneInputError:
+            return TuneInputError(f"{name} {problem}")
 
-        need(
-            all(math.isfinite(v) for v in (self.u_min, self.u_max)) and self.u_min < self.u_max,
-            f"u_min must be below u_max, both finite, got {self.u_min!r}, {self.u_max!r}",
-        )
+        for name in ("u_min", "u_max"):
+            require_number(name, getattr(self, name), error=error)
+        require(self.u_min < self.u_max, "u_min", "must be below u_max", self.u_min, error)
         for name in ("y_step", "bandwidth", "sample_time"):
-            v = getattr(self, name)
-            need(
-                v is None or (math.isfinite(v) and v > 0),
-                f"{name} must be a finite number > 0, got {v!r}",
-            )
-        need(
-            self.order is None or (isinstance(self.order, int) and 1 <= self.order <= 5),
-            f"order must be an integer in 1..5, got {self.order!r}",
+            if getattr(self, name) is not None:
+                require_number(name, getattr(self, name), minimum=0, strict=True, error=error)
+        if self.order is not None:
+            require_integer("order", self.order, minimum=1, error=error)
+            require(self.order <= 5, "order", "must be an integer in 1..5", self.order, error)
+        require(
+            bool(self.output) and bool(self.input),
+            "the connections",
+            "must name variables",
+            (self.output, self.input),
+            error,
         )
-        need(bool(self.output) and bool(self.input), "the connections must name variables")
 
     @property
     def u_rest(self) -> float:

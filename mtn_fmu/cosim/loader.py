@@ -188,46 +188,36 @@ def _log_line(status: int, instance: str, message: bytes | None) -> str:
 
 
 def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
-    if md.fmiVersion == "3.0":
-        return _instantiate3(md, unzipped, name, log)
-    def on_message(component, instance_name, status, category, message):
+    """An FMI 2.0 or 3.0 co-simulation instance with logging on, its messages appended to
+    ``log`` in one format (FMI 3.0's logger has no instance name: ``name`` stands in);
+    FMI 3.0 without event mode or early return."""
+    three = md.fmiVersion == "3.0"
+    slave = FMU3Slave if three else FMU2Slave
+
+    def on_message3(environment, status, category, message):
+        log.append(_log_line(status, name, message))
+
+    def on_message2(component, instance_name, status, category, message):
         log.append(_log_line(status, instance_name.decode(errors="replace"), message))
 
     callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(on_message)
+    callbacks.logger = fmi2CallbackLoggerTYPE(on_message2)
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     try:
-        fmu = FMU2Slave(
+        fmu = slave(
             guid=md.guid,
             unzipDirectory=str(unzipped),
             modelIdentifier=md.coSimulation.modelIdentifier,
             instanceName=name,
         )
-        fmu.instantiate(callbacks=callbacks, loggingOn=True)
-    except Exception as exc:  # no binary for this platform, or fmi2Instantiate failed
+        if three:
+            fmu.instantiate(loggingOn=True, logMessage=on_message3)
+        else:
+            fmu.instantiate(callbacks=callbacks, loggingOn=True)
+    except Exception as exc:  # no binary for this platform, or fmiXInstantiate failed
         raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
-    fmu._mtn_callbacks = callbacks  # keep the ctypes callback alive with the instance
-    return fmu
-
-
-def _instantiate3(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
-    """An FMI 3.0 co-simulation instance (no event mode, no early return); its messages
-    go to ``log`` as the FMI 2.0 ones do (FMI 3.0's logger has no instance name)."""
-
-    def on_message(environment, status, category, message):
-        log.append(_log_line(status, name, message))
-
-    try:
-        fmu = FMU3Slave(
-            guid=md.guid,
-            unzipDirectory=str(unzipped),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        fmu.instantiate(loggingOn=True, logMessage=on_message)
-    except Exception as exc:  # no binary for this platform, or fmi3Instantiate failed
-        raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
+    fmu._mtn_callbacks = callbacks  # keep the ctypes callbacks alive with the instance
     return fmu
 
 

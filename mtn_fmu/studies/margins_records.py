@@ -12,6 +12,7 @@ from pathlib import Path
 from mtn_fmu.errors import InputError
 from mtn_fmu.paper import SCENARIOS
 from mtn_fmu.paper import Scenario as StudyScenario
+from mtn_fmu.validation import require, require_integer, require_number
 
 __all__ = [
     "GROUPS",
@@ -67,34 +68,26 @@ class MarginSpec:
     u_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        def need(ok: bool, name: str, rule: str, value: object) -> None:
-            if not ok:
-                raise InputError(f"margins: {name} {rule}, got {value!r}")
-
+        # the project's checks (mtn_fmu.validation), the names prefixed "margins: "
         for f in self.factors:
-            need(math.isfinite(f) and f > 0, "factors", "must be finite numbers > 0", self.factors)
-        need(
-            isinstance(self.monte_carlo_runs, int) and self.monte_carlo_runs >= 0,
-            "monte_carlo_runs",
-            "must be an integer >= 0",
-            self.monte_carlo_runs,
-        )
-        need(0 < self.spread < 1, "spread", "must be in (0, 1)", self.spread)
-        for s in self.noise_levels:
-            need(math.isfinite(s) and s > 0, "noise_levels", "must be > 0", self.noise_levels)
-        need(
-            isinstance(self.quantization_bits, int) and 1 <= self.quantization_bits <= 52,
-            "quantization_bits",
+            require_number("margins: factors", f, minimum=0, strict=True)
+        require_integer("margins: monte_carlo_runs", self.monte_carlo_runs, minimum=0)
+        require_number("margins: spread", self.spread, minimum=0, strict=True)
+        require(self.spread < 1, "margins: spread", "must be in (0, 1)", self.spread)
+        for level in self.noise_levels:
+            require_number("margins: noise_levels", level, minimum=0, strict=True)
+        require_integer("margins: quantization_bits", self.quantization_bits, minimum=1)
+        require(
+            self.quantization_bits <= 52,
+            "margins: quantization_bits",
             "must be an integer in 1..52",
             self.quantization_bits,
         )
-        need(math.isfinite(self.travel) and self.travel > 0, "travel", "must be > 0", self.travel)
+        require_number("margins: travel", self.travel, minimum=0, strict=True)
         for d in self.delays:
-            need(isinstance(d, int) and d >= 1, "delays", "must be integers >= 1", self.delays)
-        need(
-            math.isfinite(self.u_limit) and self.u_limit > 0, "u_limit", "must be > 0", self.u_limit
-        )
-        need(bool(self.scenarios), "scenarios", "must not be empty", self.scenarios)
+            require_integer("margins: delays", d, minimum=1)
+        require_number("margins: u_limit", self.u_limit, minimum=0, strict=True)
+        require(bool(self.scenarios), "margins: scenarios", "must not be empty", self.scenarios)
 
     @property
     def u_bound(self) -> float:
