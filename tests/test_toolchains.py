@@ -499,12 +499,12 @@ def test_an_ssp_binds_an_enumeration_by_its_integer(native_fmus, tmp_path):
     ``cosimulate`` with Levant's differentiator, to the last bits), and which libcosim's
     loader would ignore (measured: its run was the default's): it refuses the file."""
     from fmpy.ssp.simulation import simulate_ssp
-    from mtn_fmu.cosim.libcosim import simulate_ssp_libcosim
-    from mtn_fmu.cosim.ssp import fmpy_parameter_set, write_ssp
 
     from controller_fmu.export import ssp_parameter_values
     from mtn_fmu import StepReference
     from mtn_fmu.cosim import cosimulate
+    from mtn_fmu.cosim.libcosim import simulate_ssp_libcosim
+    from mtn_fmu.cosim.ssp import fmpy_parameter_set, write_ssp
 
     controller, plant = native_fmus[("MTNController", 2)], native_fmus[("HydraulicServo", 2)]
     levant = {"differentiator.kind": "levant"}
