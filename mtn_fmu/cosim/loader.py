@@ -128,6 +128,11 @@ class LoadedFmu:
         """The FMI version, 2 or 3."""
         return 2 if self.description.fmiVersion == "2.0" else 3
 
+    @property
+    def value_references(self) -> dict[str, int]:
+        """name -> valueReference of every variable."""
+        return {name: vr for name, (vr, _) in self.refs.items()}
+
 
 def _needed(name: str) -> bool:
     """Whether an FMU's file is extracted: not its sources or documentation, nor the
