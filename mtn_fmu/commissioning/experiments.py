@@ -34,6 +34,7 @@ from mtn_fmu.commissioning.request import (
     TuneError,
     TuneRequest,
 )
+from mtn_fmu.errors import RunError
 
 __all__ = [
     "AGREEMENT",
@@ -56,7 +57,7 @@ REST_SAMPLES = 256
 SETTLED = 0.02
 
 
-class SampleTimeTooShortError(Exception):
+class SampleTimeTooShortError(RunError):
     """The plant does not settle within :data:`MAX_SAMPLES`: a longer sample time is needed."""
 
 
