@@ -97,6 +97,20 @@ class FmuVariable:
             return ""
         return "".join(part.capitalize() for part in re.split(r"[._\[\]]+", self.name) if part)
 
+    def xml_attributes(self, value_reference: int) -> dict[str, str]:
+        """The attributes every FMI version's variable element carries (name, value
+        reference, description, causality, variability, initial)."""
+        attrs = {
+            "name": self.name,
+            "valueReference": str(value_reference),
+            "description": self.description,
+            "causality": self.causality,
+            "variability": self.variability,
+        }
+        if self.initial is not None:
+            attrs["initial"] = self.initial
+        return attrs
+
     def item_values(self) -> tuple[tuple[str, int], ...]:
         """An enumeration's ``(name, value)`` items: values ``1 .. len(items)``."""
         return tuple((name, i) for i, name in enumerate(self.items, start=1))
@@ -372,16 +386,7 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
     write_build_options(root, spec.build_options, fmi_version=2)
     mv = SubElement(root, "ModelVariables")
     for vr, var in enumerate(spec.variables):
-        attrs = {
-            "name": var.name,
-            "valueReference": str(vr),
-            "description": var.description,
-            "causality": var.causality,
-            "variability": var.variability,
-        }
-        if var.initial is not None:
-            attrs["initial"] = var.initial
-        sv = SubElement(mv, "ScalarVariable", attrs)
+        sv = SubElement(mv, "ScalarVariable", var.xml_attributes(vr))
         type_attrs: dict[str, str] = {}
         if var.items:
             type_attrs["declaredType"] = var.declared_type

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shutil
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,6 +38,7 @@ import numpy as np
 
 from mtn_fmu.commissioning import TuneRequest, TuneResult, tune, write_tuned_parameters
 from mtn_fmu.cosim import cosimulate
+from mtn_fmu.cosim.loader import initialize, load_fmu
 from mtn_fmu.paper import SCENARIOS
 from mtn_fmu.reference import StepReference
 
@@ -128,28 +130,15 @@ def build_plants(folder: Path) -> dict[str, Path]:
 def plain_loop(
     controller: Path, plant: Path, output: str, input_: str, target: float, stop_time: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A bare FMPy loop: both FMUs at their start values, the controller's default step,
-    ``y_ref = target``; returns ``(y, u)`` at every point."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    def load(path: Path, name: str):
-        md = read_model_description(str(path))
-        fmu = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=extract(str(path)),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        return fmu, {v.name: v.valueReference for v in md.modelVariables}, md
-
-    c, cv, cmd = load(controller, "controller")
-    p, pv, _ = load(plant, "plant")
-    h = float(cmd.defaultExperiment.stepSize)
+    """A bare loop over FMPy's calls (the FMUs loaded by :mod:`mtn_fmu.cosim.loader`): both
+    FMUs at their start values, the controller's default step, ``y_ref = target``; returns
+    ``(y, u)`` at every point."""
+    fmus = {name: load_fmu(path, name, log=[]) for name, path in (("c", controller), ("p", plant))}
+    for fmu in fmus.values():
+        initialize(fmu)  # the start values the FMUs were built with, none set
+    c, p = fmus["c"].instance, fmus["p"].instance
+    cv, pv = fmus["c"].value_references, fmus["p"].value_references
+    h = float(fmus["c"].description.defaultExperiment.stepSize)
     steps = round(stop_time / h)
     ys, us = np.empty(steps + 1), np.empty(steps + 1)
     for k in range(steps + 1):
@@ -160,9 +149,10 @@ def plain_loop(
         if k < steps:
             p.setReal([pv[input_]], [us[k]])
             p.doStep(k * h, h)
-    for fmu in (c, p):
-        fmu.terminate()
-        fmu.freeInstance()
+    for fmu in fmus.values():
+        fmu.instance.terminate()
+        fmu.instance.freeInstance()
+        shutil.rmtree(fmu.unzipped, ignore_errors=True)
     return ys, us
 
 

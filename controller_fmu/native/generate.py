@@ -333,15 +333,7 @@ def model_description_fmi3(model: NativeModel, token: str) -> str:
     order = [len(table) - 1, *range(len(table) - 1)]  # time first, as is customary
     for vr in order:
         var = table[vr]
-        attrs = {
-            "name": var.name,
-            "valueReference": str(vr),
-            "description": var.description,
-            "causality": var.causality,
-            "variability": var.variability,
-        }
-        if var.initial is not None:
-            attrs["initial"] = var.initial
+        attrs = var.xml_attributes(vr)
         if var.items:
             attrs["declaredType"] = var.declared_type
         if var.unit:
