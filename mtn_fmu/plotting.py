@@ -10,11 +10,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["TRANSIENT_FRACTION", "save", "signals_figure", "subplots", "transient_end"]
 
@@ -27,6 +29,10 @@ def subplots(
 ) -> tuple[Figure, Any]:
     """A new :class:`~matplotlib.figure.Figure` and its axes, as ``pyplot.subplots`` gives
     them, without pyplot."""
+    # matplotlib (0.3 s to import) loads when the first figure is drawn, not with every tool
+    # that can draw one: the one function-local import of the figures
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=figsize)
     return fig, fig.subplots(nrows, ncols, **kw)
 

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from mtn_fmu.controller import MTNController
 from mtn_fmu.errors import InputError
 from mtn_fmu.metrics import TrackingMetrics, tracking_metrics
+from mtn_fmu.plotting import save, signals_figure
 from mtn_fmu.reference import Reference
 
 if TYPE_CHECKING:
@@ -79,15 +80,10 @@ class SignalResult:
         """One panel per signal, the whole run beside its first 2 %
         (:func:`mtn_fmu.plotting.signals_figure`); matplotlib's global backend and pyplot's
         state are left alone, so a notebook keeps its own."""
-        # matplotlib is loaded when a figure is drawn, not with the core (start-up time)
-        from mtn_fmu.plotting import signals_figure
-
         return signals_figure(self.data, self.output_column, self.reference_column, columns)
 
     def plot(self, path: str | Path, columns: Sequence[str] | None = None) -> Path:
         """Save :meth:`figure` as an image at ``path`` (its suffix picks the format)."""
-        from mtn_fmu.plotting import save  # see figure()
-
         return save(self.figure(columns), path)
 
 

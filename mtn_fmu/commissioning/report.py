@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from mtn_fmu.commissioning.check import (
     SATURATION_JUDGED,
@@ -29,6 +29,9 @@ from mtn_fmu.commissioning.request import (
 )
 from mtn_fmu.parameter_file import toml_value, write_parameter_file
 from mtn_fmu.plotting import save, subplots
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = [
     "TuneResult",
