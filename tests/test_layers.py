@@ -17,6 +17,7 @@ Layers, lowest first (the README's Layout table):
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -190,3 +191,43 @@ def test_the_layer_rules_catch_an_upward_import(tmp_path):
     found = imports(fake, "mtn_fmu.bad")
     assert "mtn_fmu.cosim" in found
     assert layer("mtn_fmu.bad") == 0 < layer("mtn_fmu.cosim")
+
+
+def _layout_section() -> str:
+    readme = (ROOT / "README.md").read_text("utf-8")
+    start = readme.index("## Layout\n")
+    return readme[start : readme.index("\n## ", start + 1)]
+
+
+def test_the_readme_layout_names_every_module_and_package():
+    """The README's Layout table and the house agree: every module of the core and every
+    package of the tools is in it, in its layer's rows, and every path it names exists."""
+    layout = _layout_section()
+    rows = [line for line in layout.splitlines() if line.startswith("| ")]
+    text_of_layer: dict[str, str] = {}
+    current = ""
+    for row in rows[1:]:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        current = cells[0] or current
+        text_of_layer[current] = text_of_layer.get(current, "") + " " + cells[1]
+    core = text_of_layer["0 core"]
+    for name in CORE_MODULES:
+        assert f"`{name}.py`" in core or f"`mtn_fmu/{name}.py`" in core, name
+    tools = text_of_layer["2 tools"]
+    for package in ("cosim", "studies", "commissioning"):
+        assert f"`mtn_fmu/{package}/`" in tools, package
+    for module in ("build", "fuzz"):
+        assert f"`{module}.py`" in tools or f"`mtn_fmu/{module}.py`" in tools, module
+    assert "`mtn_fmu/cli/`" in text_of_layer["3 CLI"]
+    for package in ("controller_fmu/", "controller_fmu/native/", "plant_models/"):
+        assert f"`{package}`" in text_of_layer["1 FMU plumbing"], package
+    # every path from the repository's top (a relative one, `c/`, is its row's package's)
+    tops = {p.name for p in ROOT.iterdir()}
+    paths = {
+        path
+        for path in re.findall(r"`([\w./-]+/(?:[\w.-]+\.(?:py|md))?)`", layout)
+        if path.split("/")[0] in tops
+    }
+    assert len(paths) > 20
+    missing = [path for path in sorted(paths) if not (ROOT / path).exists()]
+    assert not missing, missing
