@@ -125,9 +125,23 @@ class FmuVariable:
 
 @dataclass(frozen=True)
 class DefaultExperimentSpec:
+    """The model description's ``DefaultExperiment``: what a tool runs by default."""
+
     start_time: float = 0.0
     stop_time: float = 10.0
     step_size: float = 1e-4
+
+    def write(self, root: Element) -> None:
+        """Append the ``DefaultExperiment`` element (the same in FMI 2.0 and 3.0)."""
+        SubElement(
+            root,
+            "DefaultExperiment",
+            {
+                "startTime": repr(self.start_time),
+                "stopTime": repr(self.stop_time),
+                "stepSize": repr(self.step_size),
+            },
+        )
 
 
 @dataclass(frozen=True)
@@ -373,16 +387,7 @@ def model_description_xml(spec: FmuSpec, guid: str, generation_tool: str) -> str
     cats = SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         SubElement(cats, "Category", {"name": name, "description": text})
-    ex = spec.experiment
-    SubElement(
-        root,
-        "DefaultExperiment",
-        {
-            "startTime": repr(ex.start_time),
-            "stopTime": repr(ex.stop_time),
-            "stepSize": repr(ex.step_size),
-        },
-    )
+    spec.experiment.write(root)
     write_build_options(root, spec.build_options, fmi_version=2)
     mv = SubElement(root, "ModelVariables")
     for vr, var in enumerate(spec.variables):

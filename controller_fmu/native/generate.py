@@ -319,16 +319,7 @@ def model_description_fmi3(model: NativeModel, token: str) -> str:
     cats = SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         SubElement(cats, "Category", {"name": name, "description": text.replace("fmi2", "fmi3")})
-    ex = spec.experiment
-    SubElement(
-        root,
-        "DefaultExperiment",
-        {
-            "startTime": repr(ex.start_time),
-            "stopTime": repr(ex.stop_time),
-            "stepSize": repr(ex.step_size),
-        },
-    )
+    spec.experiment.write(root)
     variables = SubElement(root, "ModelVariables")
     order = [len(table) - 1, *range(len(table) - 1)]  # time first, as is customary
     for vr in order:
