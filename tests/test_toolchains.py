@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from agreement import assert_agrees
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
@@ -190,6 +191,15 @@ def test_a_plant_master_at_a_fraction_of_h_runs_the_controller_at_h(
     assert np.all(blocks == blocks[:, :1])
 
 
+def _agrees_with_core(which: int, got: Any, expected: Any, quantity: str, label: str) -> None:
+    """The Python FMU (``which`` 0) runs the core's own code: bit for bit. A native FMU is
+    another implementation: within the measured tolerance of ``tests/agreement.py``."""
+    if which == 0:
+        np.testing.assert_array_equal(got, expected, err_msg=label)
+    else:
+        assert_agrees(quantity, got, expected, label=label)
+
+
 def _irregular_steps(stop: float) -> list[float]:
     """Communication steps of 0.3, 0.55, 0.15, 0.8 and 0.2 h in turn (none aligned)."""
     pattern = (0.3, 0.55, 0.15, 0.8, 0.2)
@@ -213,7 +223,7 @@ def test_an_irregular_step_samples_at_the_point_at_or_before_each_instant(
     fmu, refs, _, fmi3 = _open(path, tmp_path)
     core = MTNController()
     points = _irregular_steps(40 * H)
-    sampled = []
+    sampled, got, expected = [], [], []
     try:
         for k, (t, end) in enumerate(itertools.pairwise(points)):
             y, y_ref = 0.01 * math.sin(7.0 * k), 1.0
@@ -223,11 +233,12 @@ def test_an_irregular_step_samples_at_the_point_at_or_before_each_instant(
             if instant < end - 1e-12:
                 sampled.append(t)
                 core.step(y, y_ref)
-            u = _get(fmu, fmi3, [refs["u"]])[0]
-            assert u == pytest.approx(core.outputs.u, rel=1e-12, abs=1e-18), t
+            got.append(_get(fmu, fmi3, [refs["u"]])[0])
+            expected.append(core.outputs.u)  # held between samples by both
     finally:
         fmu.terminate()
         fmu.freeInstance()
+    _agrees_with_core(which, got, expected, "estimator", "u at every communication point")
     assert core.samples == len(sampled) == 40
     # each sample at the point at or just before its instant, less than a step before
     for j, t in enumerate(sampled):
@@ -244,6 +255,7 @@ def test_the_sample_instants_count_from_the_start_time(built_fmus, native_fmus, 
     start = 0.123
     fmu, refs, _, fmi3 = _open(path, tmp_path, start)
     core = MTNController()
+    got, expected = [], []
     try:
         for k in range(24):
             y = 0.001 * k
@@ -251,11 +263,12 @@ def test_the_sample_instants_count_from_the_start_time(built_fmus, native_fmus, 
             fmu.doStep(start + k * H / 4, H / 4)
             if k % 4 == 0:
                 core.step(y, 1.0)
-            u = _get(fmu, fmi3, [refs["u"]])[0]
-            assert u == pytest.approx(core.outputs.u, rel=1e-12, abs=1e-18), k
+            got.append(_get(fmu, fmi3, [refs["u"]])[0])
+            expected.append(core.outputs.u)
     finally:
         fmu.terminate()
         fmu.freeInstance()
+    _agrees_with_core(which, got, expected, "estimator", "u at every communication point")
     assert core.samples == 6
 
 
@@ -792,7 +805,6 @@ def _open_with(path: Path, tmp_path: Path, integers: dict[str, int], log: list[s
         instanceName="c",
     )
     if fmi3:
-
         def on_message(env, status, category, message):
             log.append(f"{status} {message.decode()}")
 
@@ -869,8 +881,11 @@ def test_each_item_set_by_integer_runs_as_the_core_with_that_choice(
                 fmu.terminate()
                 fmu.freeInstance()
             expected = _core_run(changes)
-            # the native FMUs agree with the core to the last bits (README), far below this
-            np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12, err_msg=name)
+            got_a, expected_a = np.asarray(got), np.asarray(expected)
+            # u (column 0) is the estimator's; the others, z_hat, x_d and nu, the observer's
+            for j in range(got_a.shape[1]):
+                quantity = "estimator" if j == 0 else "observer"
+                _agrees_with_core(which, got_a[:, j], expected_a[:, j], quantity, f"{name}[{j}]")
             runs.append(expected)
         assert runs[0] != runs[1], f"{name}: its items give the same outputs"
 
@@ -992,5 +1007,6 @@ def test_fmpy_simulate_fmu_takes_an_enumerations_integer(built_fmus, native_fmus
         ]
         assert not np.array_equal(runs[0]["z_hat[2]"], runs[1]["z_hat[2]"])
         firsts.append(runs[1]["z_hat[2]"])
-    np.testing.assert_allclose(firsts[1], firsts[0], rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(firsts[2], firsts[0], rtol=1e-9, atol=1e-12)
+    # the native FMUs against the Python FMU (the core's code): another implementation
+    assert_agrees("observer", firsts[1], firsts[0], label="z_hat[2], native FMI 2.0")
+    assert_agrees("observer", firsts[2], firsts[0], label="z_hat[2], native FMI 3.0")

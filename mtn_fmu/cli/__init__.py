@@ -67,7 +67,6 @@ def _add_structure_options(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-
     parser = argparse.ArgumentParser(
         prog="mtn-fmu",
         description="The adaptive MTN tracking controller of Sun et al. (2023) as FMUs: "

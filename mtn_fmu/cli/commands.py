@@ -36,7 +36,13 @@ from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.parameters import ControllerStructure
 from mtn_fmu.presets import preset
 from mtn_fmu.reference import Reference, SineReference, StepReference, TableReference
-from mtn_fmu.studies.margins import MarginSpec, plant_constants, run_margins, tuned_study
+from mtn_fmu.studies.margins import (
+    MarginSpec,
+    MarginsResult,
+    plant_constants,
+    run_margins,
+    tuned_study,
+)
 from mtn_fmu.studies.regress import run_regression
 from mtn_fmu.studies.scenario import Connections, load_scenario
 from mtn_fmu.studies.sweep import run_sweep
@@ -53,7 +59,6 @@ class UsageError(InputError):
 
 
 def _structure(args: argparse.Namespace):
-
     return ControllerStructure(
         n=args.order,
         t=args.degree,
@@ -64,11 +69,9 @@ def _structure(args: argparse.Namespace):
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-
     structure = _structure(args)
     params = None
     if args.parameters is not None:
-
         tuned = read_parameter_file(args.parameters)
         if tuned.structure is not None:
             if _structure_given(args) and tuned.structure != structure:
@@ -80,7 +83,6 @@ def cmd_build(args: argparse.Namespace) -> int:
     args.fmi_version = args.fmi_version or [2, 3]
     native = args.native and structure.approximator == "mtn"
     if native:
-
         try:  # before anything is written: a platform asked for but not buildable
             platforms, skipped = select_platforms(args.platforms)
         except RuntimeError as exc:
@@ -112,7 +114,6 @@ def cmd_build(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if args.example_plants:
-
         try:
             paths = build_example_plants(args.output_dir)
         except (OSError, RuntimeError) as exc:  # no C compiler, or it failed
@@ -186,11 +187,9 @@ def _default_fmu(given: str | None, identifier: str) -> Path:
 
 
 def cmd_cosim(args: argparse.Namespace) -> int:
-
     controller = _default_fmu(args.controller, "MTNController")
     plant = _default_fmu(args.plant, "HydraulicServo")
     if args.build and not (controller.is_file() and plant.is_file()):
-
         build_all(controller.parent, _structure(args))
     reference = _reference(args)
     p2c = _parse_connections(args.feedback, {"y": "y"})
@@ -224,7 +223,6 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     except CosimulationError as exc:
         print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
         if exc.partial is not None and args.csv:
-
             Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
             write_csv(args.csv, exc.partial)
             print(f"partial result written to {args.csv}", file=sys.stderr)
@@ -237,7 +235,6 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     if args.plot:
         print(f"plot: {result.plot(args.plot)}")
     if args.ssp:
-
         constant = args.reference == "step" and args.step_time == 0.0
         path = write_ssp(
             args.ssp,
@@ -256,7 +253,6 @@ def cmd_cosim(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-
     status = EXIT_OK
     for path in args.fmus:
         if not Path(path).is_file():
@@ -278,7 +274,6 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_docs(args: argparse.Namespace) -> int:
-
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(variable_docs(), "utf-8")
     print(args.output)
@@ -286,7 +281,6 @@ def cmd_docs(args: argparse.Namespace) -> int:
 
 
 def cmd_regress(args: argparse.Namespace) -> int:
-
     report = run_regression(
         args.files,
         args.report_dir,
@@ -305,7 +299,6 @@ def cmd_regress(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-
     scenario = load_scenario(args.scenario)
     if scenario.sweep is None:
         raise UsageError(f"{args.scenario}: no [sweep] table (see scenarios/README.md)")
@@ -433,7 +426,6 @@ def _margins_tuned(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="mtn-fmu-margins-") as tmp:
         controller = Path(args.controller) if args.controller else None
         if controller is None:
-
             try:
                 controller = build_native_fmu(
                     controller_model(study.structure), tmp, 2, platforms=(LINUX64,)
@@ -444,10 +436,10 @@ def _margins_tuned(args: argparse.Namespace) -> int:
                 ) from exc
         if not controller.is_file():
             raise UsageError(f"FMU not found: {controller}")
-        if _fmu_structure(controller) != study.structure:
+        built_for = _fmu_structure(controller)
+        if built_for != study.structure:
             raise UsageError(
-                f"{args.parameters} is for {study.structure}; {controller.name} is "
-                f"{_fmu_structure(controller)}"
+                f"{args.parameters} is for {study.structure}; {controller.name} is {built_for}"
             )
         result = run_margins(
             controller,
@@ -464,14 +456,18 @@ def _margins_tuned(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             title=f"{args.parameters.name}: {controller.name} on {plant.name}",
         )
+    return _margins_report(result, args.output_dir)
+
+
+def _margins_report(result: MarginsResult, output_dir: Path) -> int:
+    """Print a margins study's summary and headline; its exit code (1: a run missed)."""
     print(result.summary)
     print(result.headline())
-    print(f"written: {args.output_dir / 'margins.csv'}, margins.md, margins.png")
+    print(f"written: {output_dir / 'margins.csv'}, margins.md, margins.png")
     return EXIT_OK if result.passed else EXIT_FAILED
 
 
 def cmd_margins(args: argparse.Namespace) -> int:
-
     if args.parameters is not None:
         return _margins_tuned(args)
     chosen = preset(args.preset)
@@ -490,7 +486,6 @@ def cmd_margins(args: argparse.Namespace) -> int:
         controller = Path(args.controller) if args.controller else None
         plant = Path(args.plant) if args.plant else None
         if controller is None or plant is None:
-
             try:
                 built_c, built_p = build_native_fmus(tmp, chosen.structure, (2,), (LINUX64,))
             except (OSError, RuntimeError) as exc:
@@ -521,10 +516,7 @@ def cmd_margins(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             title=f"preset {chosen.name}, {controller.name} on {plant.name}",
         )
-    print(result.summary)
-    print(result.headline())
-    print(f"written: {args.output_dir / 'margins.csv'}, margins.md, margins.png")
-    return EXIT_OK if result.passed else EXIT_FAILED
+    return _margins_report(result, args.output_dir)
 
 
 #: The request's fields as the library's messages name them, and their options.
@@ -537,7 +529,6 @@ def _tune_flags(message: str) -> str:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-
     (output, feedback), *more = _parse_connections(args.feedback, {"y": "y"}).items()
     (drive, plant_input), *more_drive = _parse_connections(args.drive, {"u": "u"}).items()
     if more or more_drive or feedback != "y" or drive != "u":

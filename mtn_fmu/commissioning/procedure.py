@@ -48,7 +48,6 @@ __all__ = [
 
 
 def _step_size(request: TuneRequest) -> float:
-
     if request.sample_time is not None:
         return request.sample_time
     try:

@@ -511,7 +511,6 @@ def run_sweep(
     new = 0
     t0 = time.perf_counter()
     with (out / "runs.jsonl").open("a", encoding="utf-8") as journal:
-
         def sink(outcome: RunOutcome) -> None:
             nonlocal new
             journal.write(outcome.to_json() + "\n")

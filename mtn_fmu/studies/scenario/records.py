@@ -116,7 +116,6 @@ def _pairs(values: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> tuple[tuple
 
 
 def _structure_default(name: str) -> Any:
-
     return getattr(ControllerStructure(), name)
 
 
@@ -129,7 +128,6 @@ class ControllerBuild:
     approximator: str = field(default_factory=lambda: _structure_default("approximator"))
 
     def __post_init__(self) -> None:
-
         try:
             ControllerStructure(n=self.n, t=self.t, approximator=self.approximator)
         except ValueError as exc:  # "n must be ...", "approximator must be one of ..."

@@ -59,13 +59,11 @@ class FmuBuilder:
         if build not in self._built:
             out = self.directory / build.label  # type: ignore[union-attr]
             if isinstance(build, ControllerBuild):
-
                 structure = ControllerStructure(
                     n=build.n, t=build.t, approximator=build.approximator
                 )
                 self._built[build] = build_controller_fmu(out, structure)
             else:
-
                 self._built[build] = build_plant_fmu(out)
         return self._built[build]
 
