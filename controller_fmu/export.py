@@ -321,7 +321,7 @@ def read_build_options(model_description: str | bytes) -> dict[str, str]:
     root = fromstring(model_description)
     found: dict[str, str] = {}
     for outer, inner, attrs in BUILD_OPTIONS_PATH.values():
-        (key, value), = attrs.items()
+        ((key, value),) = attrs.items()
         where = f"./{outer}/{inner}[@{key}='{value}']/BuildOptions/Option"
         found |= {o.get("name", ""): o.get("value", "") for o in root.iterfind(where)}
     return found

@@ -321,10 +321,7 @@ def main(argv: list[str] | None = None) -> None:
     round_off = [m for m in found if m.change in {c.label for c in ROUND_OFF}]
     worst = max(d / m.bands[s] for m in round_off for s, d in m.deviations.items())
     shipped = max(
-        d / m.bands[s]
-        for m in found
-        if m.change == "as shipped"
-        for s, d in m.deviations.items()
+        d / m.bands[s] for m in found if m.change == "as shipped" for s, d in m.deviations.items()
     )
     print(f"\nround-off: at most {worst:.1e} of a band; as shipped: {shipped:.1e} of a band")
 

@@ -75,9 +75,7 @@ def delayed_core():
     )
 
 
-def _one_sample_later(
-    y: np.ndarray, delayed: np.ndarray, quantity: str = "closed_loop_y"
-) -> float:
+def _one_sample_later(y: np.ndarray, delayed: np.ndarray, quantity: str = "closed_loop_y") -> float:
     """Assert ``y[k + 1]`` is ``delayed[k]`` to the cross-implementation tolerance
     ``quantity`` (absolute: ``y`` settles at 1); ``y[1]`` must be the plant still at rest."""
     assert y[0] == y[1] == 0.0

@@ -1110,7 +1110,7 @@ def test_native_readme_agreement_figures(native, hydraulic_step, hydraulic_sine)
         _check_agreement_figures(open_.figures, closed.figures, compared_outputs(3)[:6])
         found += rows
     # the table as the script prints it now, and the README's (one machine's) figures
-    readme = (Path(__file__).resolve().parent.parent / "controller_fmu" / "native" / "README.md")
+    readme = Path(__file__).resolve().parent.parent / "controller_fmu" / "native" / "README.md"
     printed = table(found).splitlines()
     shown = [line for line in readme.read_text("utf-8").splitlines() if line.startswith("| ")]
     for line in printed[2:]:

@@ -805,6 +805,7 @@ def _open_with(path: Path, tmp_path: Path, integers: dict[str, int], log: list[s
         instanceName="c",
     )
     if fmi3:
+
         def on_message(env, status, category, message):
             log.append(f"{status} {message.decode()}")
 

@@ -63,7 +63,6 @@ VERSIONS = (2, 3)
 ALLOWED_IMPORTS = {"KERNEL32.dll", "msvcrt.dll"}
 
 
-
 def _mingw() -> None:
     try:
         WIN64.find_compiler()

@@ -314,4 +314,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MTNError as exc:
         print(f"mtn-fmu {args.command}: {exc}", file=sys.stderr)
         return EXIT_FAILED
-

@@ -566,5 +566,3 @@ def cmd_tune(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     print(f"parameters: {write_tuned_parameters(result, args.output)}")
     return EXIT_OK
-
-

@@ -84,7 +84,6 @@ SATURATION_TARGET = 0.01
 SATURATION_SETTLE = 10.0
 
 
-
 @dataclass(frozen=True)
 class SinePlan:
     """The check's sine: what the user will run at the plant's own time scale."""

@@ -94,7 +94,6 @@ def tune(
     TuneError
         The experiments did not identify the plant (exit 1).
     """
-
     say = progress or (lambda text: None)
     t0 = time.perf_counter()
     if not request.plant_fmu.is_file():

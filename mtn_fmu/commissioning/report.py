@@ -183,9 +183,6 @@ def _complex(p: complex) -> str:
     return f"{p.real:.4g}{p.imag:+.4g}j"
 
 
-
-
-
 def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
     """Write the design as a parameters file (:mod:`mtn_fmu.parameter_file`): a
     ``[structure]`` table, ``[parameters]`` (every controller parameter by FMU variable

@@ -362,7 +362,6 @@ def simulate_ssp_libcosim(
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
-
     path = Path(ssp_file)
     if not path.is_file():
         raise FmuLoadError(f"SSP file not found: {path}")

@@ -47,7 +47,6 @@ class FmuLoadError(InputError):
     """A file is missing, is not an FMU, or lacks what the co-simulation needs."""
 
 
-
 @dataclass(frozen=True)
 class ExtractedFmu:
     """A checked FMU file, extracted: instantiate it once or many times, then :meth:`remove`
@@ -153,7 +152,6 @@ def _is_pythonfmu(unzipped: Path, md: Any) -> bool:
         if b"slavemodule.txt" in lib.read_bytes():
             return True
     return False
-
 
 
 def load_fmu(path: str | Path, name: str, log: list[str], debug: bool = False) -> LoadedFmu:
@@ -316,5 +314,3 @@ _INTEGER_TYPES = (
     "Enumeration",
     *(f"{u}Int{bits}" for u in ("", "U") for bits in (8, 16, 32, 64)),
 )
-
-

@@ -47,7 +47,6 @@ for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP)):
     register_namespace(_prefix, _uri)
 
 
-
 def _q(ns: str, tag: str) -> str:
     return f"{{{ns}}}{tag}"
 

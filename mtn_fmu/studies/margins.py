@@ -417,5 +417,3 @@ def _connection_names(pairs: Sequence[str]) -> tuple[str, str]:
 
 def _cpu_count() -> int:
     return os.cpu_count() or 1
-
-

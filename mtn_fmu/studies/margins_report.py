@@ -21,8 +21,7 @@ from mtn_fmu.studies.margins_records import (
     MarginTargets,
 )
 
-__all__ = [
-]
+__all__ = []
 
 
 def _rows(

@@ -72,8 +72,6 @@ __all__ = [
 ]
 
 
-
-
 @dataclass(frozen=True)
 class SweepResult:
     """The sweep after this invocation: counts, timing, the table and where it is."""
@@ -511,6 +509,7 @@ def run_sweep(
     new = 0
     t0 = time.perf_counter()
     with (out / "runs.jsonl").open("a", encoding="utf-8") as journal:
+
         def sink(outcome: RunOutcome) -> None:
             nonlocal new
             journal.write(outcome.to_json() + "\n")

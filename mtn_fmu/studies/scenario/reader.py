@@ -380,5 +380,3 @@ def _sweep(top: _Table) -> SweepSpec:
         else:
             raise ScenarioError(key, f"must be a list or a table, got {value!r}")
     return SweepSpec(kind=kind, parameters=tuple(axes), runs=t.get("runs"), seed=t.get("seed", 0))
-
-

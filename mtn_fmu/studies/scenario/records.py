@@ -579,5 +579,3 @@ class Scenario:
         if stop_time is not None:
             changes["run"] = dataclasses.replace(self.run, stop_time=stop_time)
         return dataclasses.replace(self, **changes)
-
-
