@@ -16,7 +16,7 @@ from mtn_fmu.commissioning.request import (
     TuneInputError,
     TuneRequest,
 )
-from mtn_fmu.cosim.loader import FmuLoadError, LoadedFmu, extract_fmu, initialize
+from mtn_fmu.cosim.loader import FmuLoadError, extract_fmu, initialize
 
 __all__ = [
     "PlantRunner",
@@ -87,9 +87,7 @@ class PlantRunner:
             instance = self.fmu.instantiate(name, self.log)
         except FmuLoadError as exc:  # no binary for this platform, or instantiate failed
             raise TuneInputError(f"the plant FMU refuses to start: {exc}") from exc
-        loaded = LoadedFmu(
-            self.fmu.path, self.description, instance, self.fmu.refs, self.fmu.unzipped
-        )
+        loaded = self.fmu.loaded(instance)
         try:
             initialize(loaded, dict(self.request.plant_parameters))
         except FmuLoadError as exc:  # a start value of the wrong type: the user's, not the FMU's

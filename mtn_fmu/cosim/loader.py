@@ -9,7 +9,6 @@ study load FMUs through this module; FMPy's ``fmi2``/``fmi3`` bindings do the FM
 from __future__ import annotations
 
 import shutil
-import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,6 +71,12 @@ class ExtractedFmu:
         its messages appended to ``log``."""
         return _instantiate(self.description, self.unzipped, name, log)
 
+    def loaded(self, instance: Any) -> LoadedFmu:
+        """The record of ``instance`` (one of :meth:`instantiate`'s) with this FMU's data."""
+        return LoadedFmu(
+            self.path, self.description, instance, self.refs, self.unzipped, self.python
+        )
+
     def remove(self) -> None:
         """Delete the extracted files."""
         shutil.rmtree(self.unzipped, ignore_errors=True)
@@ -91,7 +96,7 @@ def extract_fmu(path: str | Path) -> ExtractedFmu:
         raise FmuLoadError(f"FMU not found: {path}")
     try:
         md = read_model_description(str(path), validate=True)
-    except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:
+    except Exception as exc:  # not a zip, no or invalid model description: FMPy's reason
         raise FmuLoadError(f"{path} is not a valid FMU: {exc}") from exc
     if md.fmiVersion not in ("2.0", "3.0"):
         raise FmuLoadError(
@@ -174,7 +179,7 @@ def load_fmu(path: str | Path, name: str, log: list[str], debug: bool = False) -
             fmu.setDebugLogging(True, [] if debug else quiet)
         except Exception:  # an FMU may refuse categories; its default logging stays on
             pass
-    return LoadedFmu(extracted.path, md, fmu, extracted.refs, extracted.unzipped, extracted.python)
+    return extracted.loaded(fmu)
 
 
 #: Log categories switched on even without debug logging (the project's FMUs define them).
