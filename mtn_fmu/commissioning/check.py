@@ -141,28 +141,32 @@ def sine_plan(design: Design, findings: Findings, request: TuneRequest) -> SineP
     return SinePlan(omega, middle, amplitude, transient, samples, why, target)
 
 
+def _move_time(design: Design) -> float:
+    """How long the shaped reference takes to move by ``y_step`` (0 unshaped)."""
+    if design.max_accel > 0 or design.max_rate > 0:
+        return minimum_time(design.y_step, design.max_rate, design.max_accel)
+    return 0.0
+
+
 def _step_samples(design: Design, findings: Findings) -> int:
     """The step runs' length: 100 time constants of the slower of the loop and the
     prefilter, at least 500 samples, at most :data:`CHECK_SAMPLES`."""
 
     h = findings.sample_time
     slower = min(design.bandwidth, design.reference_bandwidth)
-    move = 0.0
-    if design.max_accel > 0 or design.max_rate > 0:
-        move = minimum_time(design.y_step, design.max_rate, design.max_accel)
-    return int(min(max(round((move + 100.0 / slower) / h), 500), CHECK_SAMPLES))
+    return int(min(max(round((_move_time(design) + 100.0 / slower) / h), 500), CHECK_SAMPLES))
 
 
 def _check_runs(
-    design: Design, findings: Findings, request: TuneRequest
+    design: Design, findings: Findings, plan: SinePlan
 ) -> list[tuple[str, Any, float, dict[str, Any]]]:
-    """``(name, reference, stop time, cosimulate options)`` of the check."""
+    """``(name, reference, stop time, cosimulate options)`` of the check, its sine from
+    ``plan``."""
 
     y0, dy = findings.y0, design.y_step
     h = findings.sample_time
     steps = _step_samples(design, findings)
     step_time = h * steps
-    plan = sine_plan(design, findings, request)
     step = StepReference(y0 + dy)
     sine = SineReference(plan.offset, plan.amplitude, plan.omega, SINE_PHASE)
     noise = np.random.default_rng(1).standard_normal(steps + 1) * CHECK_NOISE * dy
@@ -190,10 +194,8 @@ def _move_samples(design: Design, findings: Findings) -> int:
     """The samples of a step run the saturation criterion covers: the shaped move and
     :data:`SATURATION_SETTLE` loop time constants after it."""
 
-    move = 0.0
-    if design.max_accel > 0 or design.max_rate > 0:
-        move = minimum_time(design.y_step, design.max_rate, design.max_accel)
-    return max(1, math.ceil((move + SATURATION_SETTLE / design.bandwidth) / findings.sample_time))
+    move = _move_time(design) + SATURATION_SETTLE / design.bandwidth
+    return max(1, math.ceil(move / findings.sample_time))
 
 
 def check(
@@ -212,7 +214,7 @@ def check(
     values = design.values()
     plan = sine_plan(design, findings, request)
     out = []
-    for name, reference, stop, options in _check_runs(design, findings, request):
+    for name, reference, stop, options in _check_runs(design, findings, plan):
         try:
             result = cosimulate(
                 controller_fmu,
