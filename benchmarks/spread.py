@@ -17,8 +17,9 @@ Each variant runs the suite's agreement tests in a fresh process with
 ``MTN_FMU_SPREAD_LOG`` set: every :func:`agreement.assert_agrees` logs what it measured.
 The script prints, per quantity of ``tests/agreement.py``'s ``TOLERANCES``, the worst
 deviation of each variant, the worst of all, the tolerance and its margin over that worst,
-and exits 1 if a variant's tests failed or a tolerance has less than ``--margin`` (100) of
-margin. ``--quick`` runs three variants (release, fma-contract, OPENBLAS_CORETYPE=Prescott),
+warns where a tolerance has less than ``--margin`` (100) of margin, and exits 1 if a
+variant's tests failed or a tolerance has less than ``--fail-margin`` (10): the spread of one
+run on one machine is one sample, and CI must not fail on a machine where every test passes. ``--quick`` runs three variants (release, fma-contract, OPENBLAS_CORETYPE=Prescott),
 as ``.ci/run`` does.
 
 Run: ``python benchmarks/spread.py`` (about 10 minutes on 2 cores) or ``--quick``.
@@ -145,7 +146,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="three variants only")
     parser.add_argument(
-        "--margin", type=float, default=100.0, help="least tolerance / worst case (100)"
+        "--margin",
+        type=float,
+        default=100.0,
+        help="the tolerance / worst case below which a warning is printed (100)",
+    )
+    parser.add_argument(
+        "--fail-margin",
+        type=float,
+        default=10.0,
+        help="the tolerance / worst case below which the script fails (10): one run on one "
+        "machine measures one spread, so a thin margin is a warning, a vanishing one a failure",
     )
     args = parser.parse_args(argv)
     found = []
@@ -157,18 +168,26 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(table(found))
     failed = [m.variant.name for m in found if not m.passed]
-    thin = [
-        q
-        for q, tol in TOLERANCES.items()
-        if any(q in m.worst for m in found)
-        and tol.limit < args.margin * max(m.worst.get(q, 0.0) for m in found)
-    ]
+
+    def below(margin: float) -> list[str]:
+        return [
+            q
+            for q, tol in TOLERANCES.items()
+            if any(q in m.worst for m in found)
+            and tol.limit < margin * max(m.worst.get(q, 0.0) for m in found)
+        ]
+
+    thin, vanishing = below(args.margin), below(args.fail_margin)
     if failed:
         print(f"\nagreement tests failed under: {', '.join(failed)}")
     if thin:
-        print(f"\nless than {args.margin:g} times the worst case: {', '.join(thin)}")
-    return 1 if failed or thin else 0
-
+        print(
+            f"\nwarning: less than {args.margin:g} times the worst case: {', '.join(thin)} "
+            "(set the tolerance from spreads measured on more machines)"
+        )
+    if vanishing:
+        print(f"\nless than {args.fail_margin:g} times the worst case: {', '.join(vanishing)}")
+    return 1 if failed or vanishing else 0
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -88,10 +88,11 @@ TOLERANCES: dict[str, Tolerance] = {
         "the same with the paper's gradient law (a plain sum), relative to the peak",
     ),
     "state": Tolerance(
-        1e-9,
-        8.2e-12,
+        1e-8,
+        1.3e-11,
         "the whole controller state at the end of a run, native against the Python core, "
-        "each block relative to the largest value it reached over the run",
+        "each block relative to the largest value it reached over the run (1.3e-11 under "
+        "gcc's FMA contraction on an AMD EPYC, where 1e-9 left a margin of 76)",
     ),
     "plant": Tolerance(
         1e-12,

@@ -28,6 +28,7 @@ LAYER_OF_MODULE = {
     "test_estimator": "core",
     "test_layers": "core",
     "test_metrics": "core",
+    "test_outputs": "core",
     "test_paper_tuning": "core",
     "test_plants": "core",
     "test_plotting": "core",
