@@ -19,8 +19,9 @@ The script prints, per quantity of ``tests/agreement.py``'s ``TOLERANCES``, the 
 deviation of each variant, the worst of all, the tolerance and its margin over that worst,
 warns where a tolerance has less than ``--margin`` (100) of margin, and exits 1 if a
 variant's tests failed or a tolerance has less than ``--fail-margin`` (10): the spread of one
-run on one machine is one sample, and CI must not fail on a machine where every test passes. ``--quick`` runs three variants (release, fma-contract, OPENBLAS_CORETYPE=Prescott),
-as ``.ci/run`` does.
+run on one machine is one sample, and CI must not fail on a machine where every test passes.
+``--quick`` runs three variants (release, fma-contract, OPENBLAS_CORETYPE=Prescott), as
+``.ci/run`` does.
 
 Run: ``python benchmarks/spread.py`` (about 10 minutes on 2 cores) or ``--quick``.
 """
@@ -188,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     if vanishing:
         print(f"\nless than {args.fail_margin:g} times the worst case: {', '.join(vanishing)}")
     return 1 if failed or vanishing else 0
+
 
 if __name__ == "__main__":
     sys.exit(main())

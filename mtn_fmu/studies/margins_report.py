@@ -75,7 +75,8 @@ def _write_csv(path: Path, rows: Sequence[MarginRow]) -> None:
         )
         for r in rows:
             params = "; ".join(
-                f"{k}={float(v)!r}" for k, v in (*r.case.plant_parameters, *r.case.controller_parameters)
+                f"{k}={float(v)!r}"
+                for k, v in (*r.case.plant_parameters, *r.case.controller_parameters)
             )
             w.writerow(
                 [
