@@ -294,7 +294,11 @@ def cmd_regress(args: argparse.Namespace) -> int:
             for line in o.details():
                 print(f"       {line}", file=stream)
     md, junit = args.report_dir / "summary.md", args.report_dir / "junit.xml"
-    print(f"{report.headline()}; reports: {md}, {junit}")
+    if report.output_error:  # the verdicts above stand; the reports are not there
+        print(f"{report.headline()}; no reports written", file=sys.stderr)
+        print(f"mtn-fmu regress: {report.output_error}", file=sys.stderr)
+    else:
+        print(f"{report.headline()}; reports: {md}, {junit}")
     return report.exit_code
 
 

@@ -22,19 +22,37 @@ the smallest change that matters (``control.k`` by one part in a million, a plan
 by 1 %) still leaves it. An exact golden (``atol = 0``) holds only on the machine that
 wrote it.
 
+A golden file is checked before anything runs (:func:`mtn_fmu.studies.golden.read_golden`:
+its columns, finite values, increasing times on the run's grid, every point kept, else an
+error naming the file, the column and the row), and a point is inside its band only if
+``d <= allowed`` holds, so a NaN on either side is outside it.
+
 Outcome of a scenario: ``passed``; ``failed`` (a threshold or a band is violated, or the
-co-simulation stopped: its message and the partial result are kept); ``error`` (unusable
-input: a bad scenario file, a missing FMU or golden file, an unknown variable).
-Exit code of the whole run: 2 if any scenario is an error, else 1 if any failed, else 0.
+co-simulation stopped or raised: its message, the exception's type and the partial result
+are kept); ``error`` (unusable input: a bad scenario or golden file, a missing FMU, an
+unknown variable); ``skipped`` (not run because another file of the batch is unusable).
+Every scenario and golden file of a batch is read and checked first: if any is unusable,
+nothing runs (the others are reported ``skipped``) and the exit code is 2, so that a typo in
+one file never costs the time of the others' runs only to fail anyway.
+Exit code of the whole run: 2 if any scenario is an error, else 1 if any failed or a report
+could not be written, else 0.
+
+The reports (``summary.md``, ``junit.xml``) and each scenario's records of an earlier run
+are removed before the run starts, the report directory is locked for the run
+(:class:`mtn_fmu.outputs.OutputLock`), and every file is written atomically: a run that
+stops half-way, or a full disk, never leaves an earlier ``junit.xml`` to be read as this
+run's, nor a truncated file.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import math
 import platform
 import tempfile
 import time
+import traceback
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -43,15 +61,29 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from mtn_fmu.cosim import CosimulationError, FmuLoadError
+from mtn_fmu.cosim import CosimulationError
 from mtn_fmu.errors import InputError
+from mtn_fmu.outputs import (
+    OutputError,
+    OutputLock,
+    atomic_write_text,
+    check_writable,
+    markdown_cell,
+    remove_outputs,
+    save_figure,
+)
 from mtn_fmu.plotting import subplots
+from mtn_fmu.studies.golden import (
+    SignalCheck,
+    check_golden,
+    golden_columns,
+    read_golden,
+    validate_golden,
+)
 from mtn_fmu.studies.scenario import (
     FmuBuilder,
     Scenario,
-    ScenarioError,
     load_scenario,
-    read_signal_csv,
     resolve_fmus,
     run_scenario,
     scenario_metrics,
@@ -65,10 +97,14 @@ __all__ = [
     "ThresholdCheck",
     "check_golden",
     "expand_paths",
+    "read_golden",
     "run_regression",
+    "validate_golden",
 ]
 
-PASSED, FAILED, ERROR = "passed", "failed", "error"
+PASSED, FAILED, ERROR, SKIPPED = "passed", "failed", "error", "skipped"
+#: What a run writes into the report directory for a scenario ``name`` that fails.
+ARTIFACT_SUFFIXES = (".csv", ".partial.csv", ".png")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
@@ -87,42 +123,6 @@ class ThresholdCheck:
 
 
 @dataclass(frozen=True)
-class SignalCheck:
-    """One recorded signal against its golden band, with the worst point."""
-
-    signal: str
-    points: int
-    outside: int
-    max_deviation: float
-    worst_time: float
-    worst_actual: float
-    worst_golden: float
-    worst_allowed: float
-    atol: float
-    rtol: float
-
-    @property
-    def passed(self) -> bool:
-        return self.outside == 0
-
-    def describe(self) -> str:
-        band = f"|d| <= {self.atol:g}" + (f" + {self.rtol:g} |golden|" if self.rtol else "")
-        worst = (
-            f"worst at t = {self.worst_time:.6g} s: {self.worst_actual:.9g} against golden "
-            f"{self.worst_golden:.9g} (d = {self.worst_actual - self.worst_golden:.3g}, "
-            f"allowed {self.worst_allowed:.3g})"
-        )
-        if self.passed and self.max_deviation == 0.0:
-            return f"{self.signal}: all {self.points} points within {band}; equal to the golden"
-        if self.passed:
-            return f"{self.signal}: all {self.points} points within {band}; {worst}"
-        return (
-            f"{self.signal}: {self.outside} of {self.points} points outside the band {band}; "
-            f"{worst}"
-        )
-
-
-@dataclass(frozen=True)
 class ScenarioOutcome:
     """What happened to one scenario file."""
 
@@ -138,10 +138,14 @@ class ScenarioOutcome:
     log: tuple[str, ...] = ()
     golden_updated: bool = False
     crashed: bool = False
+    cause: str = ""
+    trace: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        if self.status not in (PASSED, FAILED, ERROR):
-            raise InputError(f"status must be passed, failed or error, got {self.status!r}")
+        if self.status not in (PASSED, FAILED, ERROR, SKIPPED):
+            raise InputError(
+                f"status must be passed, failed, error or skipped, got {self.status!r}"
+            )
 
     def details(self) -> list[str]:
         """One line per check, then the artifacts."""
@@ -163,6 +167,8 @@ class RegressionReport:
     timestamp: str = field(
         default_factory=lambda: datetime.datetime.now().isoformat(timespec="seconds")
     )
+    #: Why the reports could not be written (an :class:`~mtn_fmu.outputs.OutputError`).
+    output_error: str = ""
 
     def count(self, status: str) -> int:
         return sum(o.status == status for o in self.outcomes)
@@ -172,12 +178,13 @@ class RegressionReport:
         """2 for unusable input anywhere, else 1 for any failure, else 0."""
         if self.count(ERROR):
             return EXIT_USAGE
-        return EXIT_FAILED if self.count(FAILED) else EXIT_OK
+        return EXIT_FAILED if self.count(FAILED) or self.output_error else EXIT_OK
 
     def headline(self) -> str:
+        skipped = f", {self.count(SKIPPED)} not run" if self.count(SKIPPED) else ""
         return (
             f"{self.count(PASSED)} passed, {self.count(FAILED)} failed, "
-            f"{self.count(ERROR)} errors in {self.duration:.1f} s"
+            f"{self.count(ERROR)} errors{skipped} in {self.duration:.1f} s"
         )
 
     def markdown(self) -> str:
@@ -191,9 +198,16 @@ class RegressionReport:
         for o in self.outcomes:
             m = dict(o.metrics)
             cells = [_fmt(m.get(k)) for k in ("RMSE", "MAE", "MAPE", "final_error")]
-            result = {PASSED: "passed", FAILED: "**FAILED**", ERROR: "**ERROR**"}[o.status]
+            result = {
+                PASSED: "passed",
+                FAILED: "**FAILED**",
+                ERROR: "**ERROR**",
+                SKIPPED: "not run",
+            }[o.status]
             lines.append(
-                f"| `{o.name}` | {result} | {o.duration:.2f} | " + " | ".join(cells) + " |"
+                f"| `{markdown_cell(o.name)}` | {result} | {o.duration:.2f} | "
+                + " | ".join(cells)
+                + " |"
             )
         for o in self.outcomes:
             lines += ["", f"## `{o.name}`: {o.status}", "", f"File: `{o.path}`", ""]
@@ -221,7 +235,7 @@ class RegressionReport:
             tests=str(len(self.outcomes)),
             failures=str(self.count(FAILED)),
             errors=str(self.count(ERROR)),
-            skipped="0",
+            skipped=str(self.count(SKIPPED)),
             time=f"{self.duration:.3f}",
             timestamp=self.timestamp,
             hostname=platform.node(),
@@ -237,25 +251,41 @@ class RegressionReport:
             )
             text = "\n".join(o.details())
             if o.status == FAILED:
-                kind = "CosimulationError" if o.crashed else "regression"
+                kind = o.cause or ("CosimulationError" if o.crashed else "regression")
                 el = ET.SubElement(case, "failure", message=_first_problem(o), type=kind)
-                el.text = text
+                el.text = text + ("\n\n" + "\n".join(o.trace) if o.trace else "")
             elif o.status == ERROR:
                 el = ET.SubElement(case, "error", message=o.message, type="unusable input")
                 el.text = text
+            elif o.status == SKIPPED:
+                ET.SubElement(case, "skipped", message=o.message)
             out = ET.SubElement(case, "system-out")
             out.text = text + ("\n\nFMU log:\n" + "\n".join(o.log) if o.log else "")
         ET.indent(suites)
         return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(suites, "unicode") + "\n"
 
     def write(self, report_dir: str | Path) -> tuple[Path, Path]:
-        """Write ``summary.md`` and ``junit.xml`` into ``report_dir``; return both paths."""
+        """Write ``summary.md`` and ``junit.xml`` into ``report_dir``; return both paths.
+
+        Each is written atomically; if either cannot be written, neither is left.
+
+        Raises
+        ------
+        mtn_fmu.outputs.OutputError
+            A report could not be written (a full disk, a read-only directory).
+        """
         report_dir = Path(report_dir)
-        report_dir.mkdir(parents=True, exist_ok=True)
-        md = report_dir / "summary.md"
-        md.write_text(self.markdown(), "utf-8")
-        junit = report_dir / "junit.xml"
-        junit.write_text(self.junit_xml(), "utf-8")
+        md, junit = report_dir / "summary.md", report_dir / "junit.xml"
+        try:
+            report_dir.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(md, self.markdown())
+            atomic_write_text(junit, self.junit_xml())
+        except OSError as exc:  # the directory; atomic_write raises OutputError itself
+            remove_outputs(md, junit)
+            raise OutputError(f"could not write {report_dir}: {exc.strerror or exc}") from exc
+        except OutputError:
+            remove_outputs(md, junit)  # a summary without its junit.xml is not a report
+            raise
         return md, junit
 
 
@@ -277,151 +307,129 @@ def _first_problem(o: ScenarioOutcome) -> str:
 # --------------------------------------------------------------------------------------
 
 
-def check_golden(
-    scenario: Scenario,
-    data: NDArray[np.void],
-    golden: dict[str, NDArray[np.float64]],
-) -> list[SignalCheck]:
-    """Compare a result with the golden columns, signal by signal.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        Gives the time grid and each signal's band (``scenario.golden``).
-    data : structured array
-        The result, one row per communication point.
-    golden : mapping
-        The golden file's columns (``time`` and the signals).
-
-    Returns
-    -------
-    list of SignalCheck
+def expand_paths(paths: Iterable[str | Path]) -> list[Path]:
+    """Files as given; a directory stands for its ``*.toml`` files (not recursive).
 
     Raises
     ------
-    ValueError
-        The golden file does not fit the scenario: no ``time`` column, a missing signal,
-        or times that are not communication points of the run (regenerate it).
+    InputError
+        A directory holds no ``*.toml`` file (a gate that checks nothing must not pass).
     """
-    spec = scenario.golden
-    if spec is None:
-        raise InputError("the scenario has no [golden] table")
-    if "time" not in golden:
-        raise InputError(f"{spec.file}: no 'time' column")
-    missing = [s for s in spec.names if s not in golden]
-    if missing:
-        raise InputError(
-            f"{spec.file}: no column {', '.join(map(repr, missing))}; "
-            "regenerate it with --update-golden"
-        )
-    run = scenario.run
-    t_gold = golden["time"]
-    k = np.rint((t_gold - run.start_time) / run.step_size).astype(np.int64)
-    times = run.times()
-    on_grid = (k >= 0) & (k <= run.steps)
-    on_grid[on_grid] &= np.abs(times[k[on_grid]] - t_gold[on_grid]) <= 1e-6 * run.step_size
-    if not np.all(on_grid):
-        bad = float(t_gold[~on_grid][0])
-        raise InputError(
-            f"{spec.file}: time {bad:.9g} is not a communication point of the run "
-            f"([{run.start_time:g}, {run.stop_time:g}] in steps of {run.step_size:g} s); "
-            "regenerate it with --update-golden"
-        )
-    if len(data) != run.steps + 1:
-        raise InputError(f"the result has {len(data)} rows, the run {run.steps + 1} points")
-    checks = []
-    for tol in spec.signals:
-        g = golden[tol.signal]
-        actual = np.asarray(data[tol.signal], dtype=float)[k]
-        dev = np.abs(actual - g)
-        dev = np.where(np.isfinite(dev), dev, np.inf)
-        allowed = tol.allowed(g)
-        outside = dev > allowed
-        worst = int(np.argmax(dev - allowed))
-        checks.append(
-            SignalCheck(
-                signal=tol.signal,
-                points=int(g.size),
-                outside=int(np.count_nonzero(outside)),
-                max_deviation=float(np.max(dev)),
-                worst_time=float(t_gold[worst]),
-                worst_actual=float(actual[worst]),
-                worst_golden=float(g[worst]),
-                worst_allowed=float(allowed[worst]),
-                atol=tol.atol,
-                rtol=tol.rtol,
-            )
-        )
-    return checks
-
-
-def golden_columns(scenario: Scenario, data: NDArray[np.void]) -> dict[str, NDArray[np.float64]]:
-    """The columns the golden file keeps: decimated time and the golden signals."""
-    spec = scenario.golden
-    if spec is None:
-        raise InputError("the scenario has no [golden] table")
-    idx = spec.indices(scenario.run)
-    cols = {"time": np.asarray(data["time"], dtype=float)[idx]}
-    cols.update({s: np.asarray(data[s], dtype=float)[idx] for s in spec.names})
-    return cols
-
-
-def expand_paths(paths: Iterable[str | Path]) -> list[Path]:
-    """Files as given; a directory stands for its ``*.toml`` files (not recursive)."""
     out: list[Path] = []
     for p in map(Path, paths):
-        out += sorted(p.glob("*.toml")) if p.is_dir() else [p]
+        if p.is_dir():
+            found = sorted(p.glob("*.toml"))
+            if not found:
+                raise InputError(f"{p} holds no scenario file (*.toml)")
+            out += found
+        else:
+            out.append(p)
     return out
 
 
-def _run_one(
-    path: Path, builder: FmuBuilder, report_dir: Path, update_golden: bool, name: str | None
-) -> ScenarioOutcome:
+@dataclass(frozen=True)
+class _Prepared:
+    """A scenario file read and checked, ready to run."""
 
+    path: Path
+    name: str
+    scenario: Scenario
+    golden: dict[str, NDArray[np.float64]] | None = field(default=None, compare=False)
+
+
+def _prepare(path: Path, name: str | None, update_golden: bool) -> _Prepared | ScenarioOutcome:
+    """Read the scenario and its golden file; an ERROR outcome if either is unusable."""
     t0 = time.perf_counter()
 
-    def outcome(status: str, **kw) -> ScenarioOutcome:
+    def error(message: str, name: str) -> ScenarioOutcome:
         return ScenarioOutcome(
-            name=kw.pop("name", name or path.stem),
-            path=path,
-            status=status,
-            duration=time.perf_counter() - t0,
-            **kw,
+            name, path, ERROR, message=message, duration=time.perf_counter() - t0
         )
 
     try:
         scenario = load_scenario(path)
-    except ScenarioError as exc:
-        return outcome(ERROR, message=str(exc))
+    except InputError as exc:
+        return error(str(exc), name or path.stem)
     name = name or scenario.name
-    golden: dict[str, NDArray[np.float64]] | None = None
+    golden = None
     if scenario.golden is not None and not update_golden:
+        file = scenario.golden.file
+        if not file.exists():
+            return error(f"golden file not found: {file} (create it with --update-golden)", name)
         try:
-            golden = read_signal_csv(scenario.golden.file)
-        except FileNotFoundError:
-            return outcome(
-                ERROR,
-                message=f"golden file not found: {scenario.golden.file} "
-                "(create it with --update-golden)",
-            )
-        except ValueError as exc:
-            return outcome(ERROR, message=f"golden file unusable: {exc}")
+            golden = read_golden(scenario)
+        except InputError as exc:
+            return error(str(exc), name)
+    return _Prepared(path, name, scenario, golden)
+
+
+def _artifacts(report_dir: Path, name: str) -> list[Path]:
+    return [report_dir / f"{name}{suffix}" for suffix in ARTIFACT_SUFFIXES]
+
+
+def _keep(write, what: str) -> tuple[tuple[Path, ...], str]:
+    """Run ``write`` (returning the path written); a failure is a note, not the verdict."""
+    try:
+        return (write(),), ""
+    except Exception as exc:  # the verdict stands without it
+        return (), f"{what} not kept: {type(exc).__name__}: {exc}"
+
+
+def _run_one(
+    prep: _Prepared, builder: FmuBuilder, report_dir: Path, update_golden: bool
+) -> ScenarioOutcome:
+    """Run one checked scenario; whatever it raises is its failure, with the cause."""
+    t0 = time.perf_counter()
+    try:
+        return _run_checks(prep, builder, report_dir, update_golden, t0)
+    except Exception as exc:  # any failure is this scenario's; the others run
+        return ScenarioOutcome(
+            name=prep.name,
+            path=prep.path,
+            status=FAILED,
+            message=f"the run raised {type(exc).__name__}: {exc}",
+            duration=time.perf_counter() - t0,
+            crashed=True,
+            cause=type(exc).__name__,
+            trace=tuple("".join(traceback.format_exception(exc)).splitlines()),
+        )
+
+
+def _run_checks(
+    prep: _Prepared, builder: FmuBuilder, report_dir: Path, update_golden: bool, t0: float
+) -> ScenarioOutcome:
+    scenario, golden, name = prep.scenario, prep.golden, prep.name
+
+    def outcome(status: str, **kw) -> ScenarioOutcome:
+        return ScenarioOutcome(
+            name=name, path=prep.path, status=status, duration=time.perf_counter() - t0, **kw
+        )
+
     try:
         controller, plant = resolve_fmus(scenario, builder)
         result = run_scenario(scenario, controller, plant)
-    except FmuLoadError as exc:
+    except InputError as exc:  # a missing FMU, an unknown variable, a step size it refuses
         return outcome(ERROR, message=str(exc))
     except CosimulationError as exc:
         artifacts: tuple[Path, ...] = ()
-        if exc.partial is not None and len(exc.partial):
-            out = report_dir / f"{name}.partial.csv"
-            write_signal_csv(out, {n: exc.partial[n] for n in exc.partial.dtype.names})
-            artifacts = (out,)
+        note = ""
+        partial = exc.partial
+        if partial is not None and len(partial):
+            artifacts, note = _keep(
+                lambda: write_signal_csv(
+                    report_dir / f"{name}.partial.csv",
+                    {n: partial[n] for n in partial.dtype.names},
+                ),
+                "partial record",
+            )
         return outcome(
-            FAILED, message=str(exc), artifacts=artifacts, log=tuple(exc.log), crashed=True
+            FAILED,
+            message="; ".join(filter(None, (str(exc), note))),
+            artifacts=artifacts,
+            log=tuple(exc.log),
+            crashed=True,
+            cause="CosimulationError",
         )
-    except ValueError as exc:  # e.g. a step size the controller's sample time does not divide
-        return outcome(ERROR, message=str(exc))
 
     data = result.data
     metrics = scenario_metrics(
@@ -433,16 +441,18 @@ def _run_one(
     )
     signals: tuple[SignalCheck, ...] = ()
     updated = False
-    problem = ""  # a golden file that does not fit, or a refused update
+    problem = ""  # a refused or failed update of the golden file
     if scenario.golden is not None:
         if not update_golden:
-            try:
-                signals = tuple(check_golden(scenario, data, golden or {}))
-            except ValueError as exc:
-                problem = f"golden result does not fit the scenario: {exc}"
+            if golden is None:  # never: _prepare read it; never pass without it
+                raise InputError(f"{name}: the golden file was not read")
+            signals = tuple(check_golden(scenario, data, golden))
         elif all(c.passed for c in thresholds):
-            write_signal_csv(scenario.golden.file, golden_columns(scenario, data))
-            updated = True
+            try:
+                write_signal_csv(scenario.golden.file, golden_columns(scenario, data))
+                updated = True
+            except OutputError as exc:
+                problem = f"golden file not rewritten: {exc}"
         else:  # never bake a regression into the golden file
             problem = "golden file not rewritten: a threshold is violated"
     message = problem
@@ -450,8 +460,8 @@ def _run_one(
         message = "nothing to check: the scenario has neither [thresholds] nor [golden]"
     ok = not problem and all(c.passed for c in (*thresholds, *signals))
     artifacts = ()
+    notes = []
     if not ok:  # keep what the run recorded, for a look at the difference
-        out = report_dir / f"{name}.csv"
         keep = list(
             dict.fromkeys(
                 [
@@ -462,13 +472,21 @@ def _run_one(
                 ]
             )
         )
-        artifacts = (write_signal_csv(out, {c: data[c] for c in keep}),)
+        kept, note = _keep(
+            lambda: write_signal_csv(report_dir / f"{name}.csv", {c: data[c] for c in keep}),
+            "record",
+        )
+        artifacts += kept
+        notes.append(note)
         if any(not c.passed for c in signals):
-            artifacts += (_plot_difference(name, data, golden or {}, signals, report_dir),)
+            kept, note = _keep(
+                lambda: _plot_difference(name, data, golden or {}, signals, report_dir), "plot"
+            )
+            artifacts += kept
+            notes.append(note)
     return outcome(
         PASSED if ok else FAILED,
-        name=name,
-        message=message,
+        message="; ".join(filter(None, (message, *notes))),
         metrics=tuple(metrics.items()),
         thresholds=thresholds,
         signals=signals,
@@ -508,8 +526,7 @@ def _plot_difference(
     fig.tight_layout()
     path = report_dir / f"{name}.png"
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def run_regression(
@@ -521,6 +538,11 @@ def run_regression(
     write_reports: bool = True,
 ) -> RegressionReport:
     """Run scenario files and check them; write ``summary.md`` and ``junit.xml``.
+
+    Every scenario file and golden file is read and checked first; if any is unusable,
+    nothing runs (the others are reported ``skipped``, exit code 2). The report directory
+    is checked for writing and locked for the run; the earlier reports and the records of
+    these scenarios are removed before it, and everything is written atomically.
 
     Parameters
     ----------
@@ -540,22 +562,93 @@ def run_regression(
     Returns
     -------
     RegressionReport
-        ``exit_code`` is 0, 1 or 2 as ``mtn-fmu regress`` returns it.
+        ``exit_code`` is 0, 1 or 2 as ``mtn-fmu regress`` returns it; ``output_error``
+        says why the reports could not be written (a full disk), if so.
+
+    Raises
+    ------
+    InputError
+        The report directory is not writable or is in use by another run, a directory
+        given holds no scenario file, or an earlier report cannot be removed.
     """
 
-    report_dir = Path(report_dir)
-    report_dir.mkdir(parents=True, exist_ok=True)
+    report_dir = check_writable(report_dir)
     files = expand_paths(paths)
     stems = [p.stem for p in files]
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="mtn-fmu-regress-") as tmp:
-        builder = FmuBuilder(build_dir or tmp)
-        outcomes = []
+    with OutputLock(report_dir):
+        if write_reports:
+            remove_outputs(report_dir / "summary.md", report_dir / "junit.xml")
+        prepared = []
         for path in files:
             # two files of one name in different folders: tell them apart by the folder
             name = f"{path.parent.name}/{path.stem}" if stems.count(path.stem) > 1 else None
-            outcomes.append(_run_one(path, builder, report_dir, update_golden, name))
-    report = RegressionReport(tuple(outcomes), time.perf_counter() - t0)
-    if write_reports:
-        report.write(report_dir)
+            prepared.append(_prepare(path, name, update_golden))
+        prepared = _refuse_overwriting_inputs(prepared, report_dir)
+        inputs = _input_files(prepared)
+        remove_outputs(
+            *(
+                a
+                for p in prepared
+                for a in _artifacts(report_dir, p.name)
+                if a.resolve() not in inputs
+            )
+        )
+        unusable = sum(isinstance(p, ScenarioOutcome) for p in prepared)
+        outcomes: list[ScenarioOutcome] = []
+        if unusable:
+            why = f"not run: {unusable} of the {len(prepared)} scenario files are unusable"
+            for p in prepared:
+                outcomes.append(
+                    p
+                    if isinstance(p, ScenarioOutcome)
+                    else ScenarioOutcome(p.name, p.path, SKIPPED, message=why)
+                )
+        else:
+            with tempfile.TemporaryDirectory(prefix="mtn-fmu-regress-") as tmp:
+                builder = FmuBuilder(build_dir or tmp)
+                for p in prepared:
+                    assert isinstance(p, _Prepared)
+                    outcomes.append(_run_one(p, builder, report_dir, update_golden))
+        report = RegressionReport(tuple(outcomes), time.perf_counter() - t0)
+        if write_reports:
+            try:
+                report.write(report_dir)
+            except OutputError as exc:
+                report = dataclasses.replace(report, output_error=str(exc))
     return report
+
+
+def _input_files(prepared: Sequence[_Prepared | ScenarioOutcome]) -> set[Path]:
+    """The scenario and golden files of a batch, resolved."""
+    out = {p.path.resolve() for p in prepared}
+    for p in prepared:
+        if isinstance(p, _Prepared) and p.scenario.golden is not None:
+            out.add(p.scenario.golden.file.resolve())
+    return out
+
+
+def _refuse_overwriting_inputs(
+    prepared: list[_Prepared | ScenarioOutcome], report_dir: Path
+) -> list[_Prepared | ScenarioOutcome]:
+    """An ERROR in place of a scenario whose record would overwrite an input of the batch
+    (a golden file in the report directory, named like the scenario: a failed run would
+    make its own result the golden one)."""
+    inputs = _input_files(prepared)
+    out: list[_Prepared | ScenarioOutcome] = []
+    for p in prepared:
+        clash = (
+            []
+            if isinstance(p, ScenarioOutcome)
+            else [a for a in _artifacts(report_dir, p.name) if a.resolve() in inputs]
+        )
+        if clash and isinstance(p, _Prepared):
+            p = ScenarioOutcome(
+                p.name,
+                p.path,
+                ERROR,
+                message=f"the report directory {report_dir} would receive this run's record "
+                f"as {clash[0]}, an input file; choose another --report-dir",
+            )
+        out.append(p)
+    return out

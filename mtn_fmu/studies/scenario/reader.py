@@ -9,6 +9,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from mtn_fmu.errors import InputError
+from mtn_fmu.outputs import read_input_file
 from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.reference import SineReference, StepReference, TableReference
 
@@ -45,6 +47,12 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
 ]
+
+#: The largest scenario file read (bytes); the shipped ones are below 2 kB.
+SCENARIO_FILE_LIMIT = 1024 * 1024
+#: How deep tables and arrays may nest in a scenario file (the format needs 4:
+#: ``golden.signals.y.atol``); deeper is refused before anything walks it recursively.
+MAX_NESTING = 16
 
 # reading TOML
 
@@ -122,12 +130,20 @@ _PATH_KEYS = (
 
 def _read_toml(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     """The file's table with ``extends`` merged in and its paths made absolute."""
-    if not path.is_file():
+    if not path.exists():
         raise ScenarioError(None, "scenario file not found", path)
+    try:  # a regular file of bounded size: a FIFO or /dev/zero is refused, not read forever
+        text = read_input_file(path, "scenario file", limit=SCENARIO_FILE_LIMIT)
+    except InputError as exc:  # the message without the path, which ScenarioError adds
+        raise ScenarioError(None, str(exc).replace(f" {path}", "", 1), path) from exc
     try:
-        data = tomllib.loads(path.read_text("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(None, f"not valid TOML: {exc}", path) from exc
+    except RecursionError as exc:  # arrays or inline tables nested some hundred deep
+        raise ScenarioError(None, "not valid TOML: nested too deeply", path) from exc
+    if _depth(data) > MAX_NESTING:
+        raise ScenarioError(None, f"tables or arrays nested deeper than {MAX_NESTING}", path)
     _Table(data, "", _TOP)
     for section, name in _PATH_KEYS:
         table = data.get(section)
@@ -140,6 +156,8 @@ def _read_toml(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     base_path = (path.parent / base_name).resolve()
     if base_path in chain or base_path == path.resolve():
         raise ScenarioError("extends", f"{base_name} extends itself (a cycle)")
+    if len(chain) >= MAX_NESTING:
+        raise ScenarioError("extends", f"more than {MAX_NESTING} files extend one another")
     try:
         base = _read_toml(base_path, (*chain, path.resolve()))
     except ScenarioError as exc:
@@ -148,6 +166,22 @@ def _read_toml(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
         raise
     base.pop("scenario", None)  # the name and description are the file's own
     return _merge(base, data)
+
+
+def _depth(value: object, limit: int = MAX_NESTING + 1) -> int:
+    """How deep tables and arrays nest in ``value`` (counted up to ``limit``), without
+    recursion."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        deepest = max(deepest, depth)
+        if depth >= limit:
+            return deepest
+        if isinstance(item, dict):
+            stack += [(v, depth + 1) for v in item.values()]
+        elif isinstance(item, list):
+            stack += [(v, depth + 1) for v in item]
+    return deepest
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:

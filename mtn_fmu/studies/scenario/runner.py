@@ -4,6 +4,7 @@ signal CSV files of golden results."""
 from __future__ import annotations
 
 import csv
+import io
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -17,6 +18,7 @@ from mtn_fmu.build import build_plant_fmu
 from mtn_fmu.cosim import cosimulate
 from mtn_fmu.errors import InputError
 from mtn_fmu.metrics import tracking_metrics
+from mtn_fmu.outputs import INPUT_FILE_LIMIT, OutputError, atomic_write, read_input_file
 from mtn_fmu.parameters import ControllerStructure
 
 if sys.version_info >= (3, 11):
@@ -151,36 +153,93 @@ def u_ripple(u: NDArray[np.float64], time: NDArray[np.float64]) -> float:
 
 
 def write_signal_csv(path: str | Path, columns: Mapping[str, NDArray[np.float64]]) -> Path:
-    """Write columns (``time`` first) as CSV with every float exact (``repr``)."""
+    """Write columns (``time`` first) as CSV with every float exact (``repr``).
+
+    The file is written atomically (:func:`mtn_fmu.outputs.atomic_write`): under its name
+    there is the previous file or the whole new one, never a truncated one.
+
+    Raises
+    ------
+    mtn_fmu.outputs.OutputError
+        The file could not be written (a full disk, a read-only directory).
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"could not write {path}: {exc.strerror or exc}") from exc
     names = list(columns)
     table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    with path.open("w", newline="", encoding="utf-8") as f:
+    with atomic_write(path, "w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(names)
         writer.writerows([[repr(float(v)) for v in row] for row in table])
     return path
 
 
-def read_signal_csv(path: str | Path) -> dict[str, NDArray[np.float64]]:
+def read_signal_csv(
+    path: str | Path, what: str = "signal CSV", *, limit: int = INPUT_FILE_LIMIT
+) -> dict[str, NDArray[np.float64]]:
     """Read a CSV written by :func:`write_signal_csv` (or FMPy): ``{name: column}``.
+
+    The file is read with :func:`mtn_fmu.outputs.read_input_file` (a regular file of at
+    most ``limit`` bytes, UTF-8). Every row under the header must hold one number per
+    column; ``nan`` and ``inf`` are numbers here (a partial record holds them), a golden
+    file's reader refuses them (:func:`mtn_fmu.studies.regress.read_golden`). Row ``i``
+    of a message is the ``i``-th row under the header, line ``i + 1`` of the file.
+
+    Parameters
+    ----------
+    path : path
+        The CSV file.
+    what : str
+        What the file is, for the messages (``"golden file"``).
+    limit : int
+        The largest file read, in bytes.
+
+    Returns
+    -------
+    dict
+        One float array per column, in the file's order.
 
     Raises
     ------
-    FileNotFoundError, ValueError
-        No such file, or not a CSV of numbers with a header row.
+    InputError
+        No such file, not a regular file, too large, not UTF-8, or not a CSV of numbers with
+        a header row (the message names the file, and the row and column of the first bad
+        cell).
     """
     path = Path(path)
-    with path.open(newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
-    if not rows or not rows[0]:
-        raise InputError(f"{path}: empty CSV")
-    names = [n.strip().strip('"') for n in rows[0]]
+    text = read_input_file(path, what, limit=limit)
     try:
-        table = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
-    except ValueError as exc:
-        raise InputError(f"{path}: not a CSV of numbers: {exc}") from exc
-    if table.ndim != 2 or table.shape[1] != len(names) or table.shape[0] == 0:
-        raise InputError(f"{path}: expected rows of {len(names)} numbers under the header")
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise InputError(f"{what} {path}: not a CSV file: {exc}") from exc
+    while rows and not rows[-1]:  # blank lines at the end
+        rows.pop()
+    if not rows or not rows[0]:
+        raise InputError(f"{what} {path}: empty, no header row")
+    names = [n.strip().strip('"') for n in rows[0]]
+    for j, n in enumerate(names):
+        if not n:
+            raise InputError(f"{what} {path}: column {j + 1} of the header has no name")
+        if n in names[:j]:
+            raise InputError(f"{what} {path}: column {n!r} appears twice in the header")
+    if len(rows) == 1:
+        raise InputError(f"{what} {path}: a header and no rows")
+    table = np.empty((len(rows) - 1, len(names)), dtype=float)
+    for i, row in enumerate(rows[1:], start=1):
+        if len(row) != len(names):
+            raise InputError(
+                f"{what} {path}: row {i} (line {i + 1}) has {len(row)} values, the header "
+                f"{len(names)} columns"
+            )
+        for j, cell in enumerate(row):
+            try:
+                table[i - 1, j] = float(cell)
+            except ValueError:
+                raise InputError(
+                    f"{what} {path}: column {names[j]!r}, row {i} (line {i + 1}): "
+                    f"{cell[:40]!r} is not a number"
+                ) from None
     return {n: table[:, j] for j, n in enumerate(names)}
