@@ -49,6 +49,7 @@ LAYER_OF_MODULE = {
     "test_margins": "studies",
     "test_paper_regression": "studies",
     "test_regress": "studies",
+    "test_regress_gate": "studies",
     "test_sweep": "studies",
     "test_tune": "studies",
 }

@@ -232,8 +232,11 @@ def test_one_bad_file_among_good_ones(tmp_path, capsys):
     code, _, _ = _regress(capsys, str(good), "--report-dir", str(tmp_path), "--update-golden")
     assert code == 0
     code, out, err = _regress(capsys, str(good), str(bad), "--report-dir", str(tmp_path))
-    assert code == 2  # unusable input wins over the pass
-    assert "PASSED good" in out and "ERROR  bad" in err and "controller: is required" in err
+    assert code == 2  # every input is checked first: nothing runs when one is unusable
+    assert "ERROR  bad" in err and "controller: is required" in err
+    assert "SKIPPED good" in err and "not run: 1 of the 2 scenario files are unusable" in err
+    assert "PASSED" not in out and "1 not run" in out
+    assert _junit(tmp_path).find("testsuite").get("skipped") == "1"
 
 
 #: ``scenarios/README.md``, "What the shipped scenarios measure", the CI variants

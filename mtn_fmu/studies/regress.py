@@ -329,22 +329,37 @@ def expand_paths(paths: Iterable[str | Path]) -> list[Path]:
 
 @dataclass(frozen=True)
 class _Prepared:
-    """A scenario file read and checked, ready to run."""
+    """A scenario file read and checked: ready to run, or its ``error`` outcome (then
+    ``scenario`` is what could be read of it, for the input files to protect)."""
 
     path: Path
     name: str
-    scenario: Scenario
+    scenario: Scenario | None
     golden: dict[str, NDArray[np.float64]] | None = field(default=None, compare=False)
+    error: ScenarioOutcome | None = None
+
+    def inputs(self) -> set[Path]:
+        """The scenario file and its golden file, resolved."""
+        out = {self.path.resolve()}
+        if self.scenario is not None and self.scenario.golden is not None:
+            out.add(self.scenario.golden.file.resolve())
+        return out
+
+    def refused(self, message: str) -> _Prepared:
+        """The same file as an unusable input."""
+        outcome = ScenarioOutcome(self.name, self.path, ERROR, message=message)
+        return dataclasses.replace(self, golden=None, error=outcome)
 
 
-def _prepare(path: Path, name: str | None, update_golden: bool) -> _Prepared | ScenarioOutcome:
-    """Read the scenario and its golden file; an ERROR outcome if either is unusable."""
+def _prepare(path: Path, name: str | None, update_golden: bool) -> _Prepared:
+    """Read the scenario and its golden file; an ``error`` if either is unusable."""
     t0 = time.perf_counter()
 
-    def error(message: str, name: str) -> ScenarioOutcome:
-        return ScenarioOutcome(
+    def error(message: str, name: str, scenario: Scenario | None = None) -> _Prepared:
+        outcome = ScenarioOutcome(
             name, path, ERROR, message=message, duration=time.perf_counter() - t0
         )
+        return _Prepared(path, name, scenario, error=outcome)
 
     try:
         scenario = load_scenario(path)
@@ -355,11 +370,13 @@ def _prepare(path: Path, name: str | None, update_golden: bool) -> _Prepared | S
     if scenario.golden is not None and not update_golden:
         file = scenario.golden.file
         if not file.exists():
-            return error(f"golden file not found: {file} (create it with --update-golden)", name)
+            return error(
+                f"golden file not found: {file} (create it with --update-golden)", name, scenario
+            )
         try:
             golden = read_golden(scenario)
         except InputError as exc:
-            return error(str(exc), name)
+            return error(str(exc), name, scenario)
     return _Prepared(path, name, scenario, golden)
 
 
@@ -399,6 +416,8 @@ def _run_checks(
     prep: _Prepared, builder: FmuBuilder, report_dir: Path, update_golden: bool, t0: float
 ) -> ScenarioOutcome:
     scenario, golden, name = prep.scenario, prep.golden, prep.name
+    if scenario is None or prep.error is not None:  # never: run_regression runs none then
+        raise InputError(f"{name}: an unusable scenario file cannot run")
 
     def outcome(status: str, **kw) -> ScenarioOutcome:
         return ScenarioOutcome(
@@ -584,31 +603,21 @@ def run_regression(
             # two files of one name in different folders: tell them apart by the folder
             name = f"{path.parent.name}/{path.stem}" if stems.count(path.stem) > 1 else None
             prepared.append(_prepare(path, name, update_golden))
-        prepared = _refuse_overwriting_inputs(prepared, report_dir)
-        inputs = _input_files(prepared)
-        remove_outputs(
-            *(
-                a
-                for p in prepared
-                for a in _artifacts(report_dir, p.name)
-                if a.resolve() not in inputs
-            )
-        )
-        unusable = sum(isinstance(p, ScenarioOutcome) for p in prepared)
+        inputs = set().union(*(p.inputs() for p in prepared))
+        prepared = [_refuse_overwriting(p, report_dir, inputs) for p in prepared]
+        unusable = [p.error for p in prepared if p.error is not None]
         outcomes: list[ScenarioOutcome] = []
-        if unusable:
-            why = f"not run: {unusable} of the {len(prepared)} scenario files are unusable"
+        if unusable:  # nothing runs, nothing is written but the reports
+            why = f"not run: {len(unusable)} of the {len(prepared)} scenario files are unusable"
             for p in prepared:
-                outcomes.append(
-                    p
-                    if isinstance(p, ScenarioOutcome)
-                    else ScenarioOutcome(p.name, p.path, SKIPPED, message=why)
-                )
+                outcomes.append(p.error or ScenarioOutcome(p.name, p.path, SKIPPED, message=why))
         else:
+            # the records of these scenarios from an earlier run (never an input file)
+            stale = [a for p in prepared for a in _artifacts(report_dir, p.name)]
+            remove_outputs(*(a for a in stale if a.resolve() not in inputs))
             with tempfile.TemporaryDirectory(prefix="mtn-fmu-regress-") as tmp:
                 builder = FmuBuilder(build_dir or tmp)
                 for p in prepared:
-                    assert isinstance(p, _Prepared)
                     outcomes.append(_run_one(p, builder, report_dir, update_golden))
         report = RegressionReport(tuple(outcomes), time.perf_counter() - t0)
         if write_reports:
@@ -619,36 +628,16 @@ def run_regression(
     return report
 
 
-def _input_files(prepared: Sequence[_Prepared | ScenarioOutcome]) -> set[Path]:
-    """The scenario and golden files of a batch, resolved."""
-    out = {p.path.resolve() for p in prepared}
-    for p in prepared:
-        if isinstance(p, _Prepared) and p.scenario.golden is not None:
-            out.add(p.scenario.golden.file.resolve())
-    return out
-
-
-def _refuse_overwriting_inputs(
-    prepared: list[_Prepared | ScenarioOutcome], report_dir: Path
-) -> list[_Prepared | ScenarioOutcome]:
-    """An ERROR in place of a scenario whose record would overwrite an input of the batch
-    (a golden file in the report directory, named like the scenario: a failed run would
-    make its own result the golden one)."""
-    inputs = _input_files(prepared)
-    out: list[_Prepared | ScenarioOutcome] = []
-    for p in prepared:
-        clash = (
-            []
-            if isinstance(p, ScenarioOutcome)
-            else [a for a in _artifacts(report_dir, p.name) if a.resolve() in inputs]
-        )
-        if clash and isinstance(p, _Prepared):
-            p = ScenarioOutcome(
-                p.name,
-                p.path,
-                ERROR,
-                message=f"the report directory {report_dir} would receive this run's record "
-                f"as {clash[0]}, an input file; choose another --report-dir",
-            )
-        out.append(p)
-    return out
+def _refuse_overwriting(p: _Prepared, report_dir: Path, inputs: set[Path]) -> _Prepared:
+    """``p`` refused if its record would overwrite an input file of the batch (a golden
+    file in the report directory under the scenario's name: a failed run would make its
+    own result the golden one)."""
+    if p.error is not None:
+        return p
+    clash = [a for a in _artifacts(report_dir, p.name) if a.resolve() in inputs]
+    if not clash:
+        return p
+    return p.refused(
+        f"the report directory {report_dir} would receive this run's record as {clash[0]}, "
+        "an input file; choose another --report-dir"
+    )
