@@ -28,7 +28,7 @@ from mtn_fmu.cli import main
 from mtn_fmu.outputs import OutputLock
 from mtn_fmu.studies import regress
 from mtn_fmu.studies.golden import check_golden, golden_columns, read_golden
-from mtn_fmu.studies.scenario import ScenarioError, load_scenario
+from mtn_fmu.studies.scenario import ScenarioError, load_scenario, read_signal_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 CI_STEP = ROOT / "scenarios" / "ci" / "paper_step_ci.toml"
@@ -367,3 +367,49 @@ def test_a_long_extends_chain_is_refused(tmp_path):
         (tmp_path / f"f{i}.toml").write_text(f'extends = "f{i - 1}.toml"\n')
     with pytest.raises(ScenarioError, match="more than 16 files extend one another"):
         load_scenario(tmp_path / "f39.toml")
+
+
+def test_a_plant_that_turns_nan_fails_and_writes_no_golden(tmp_path, capsys):
+    """The fault-injection plant's NaN outputs from t = 0.01 s (a real C FMU): the run
+    fails (the controller refuses the NaN), its partial record is kept whole, and
+    ``--update-golden`` writes no golden file from it."""
+    from fmus.build_fault_plant import FAULT_MODES, build_fault_plant_fmu
+
+    fmu = build_fault_plant_fmu(tmp_path / "fmu")
+    path = tmp_path / "nan.toml"
+    path.write_text(
+        f"""[controller]
+build = {{ n = 3, t = 1, approximator = "mtn" }}
+[plant]
+fmu = "{fmu.as_posix()}"
+[plant.parameters]
+fault_mode = {float(FAULT_MODES["nan"])}
+fault_time = 0.01
+[connections]
+plant_to_controller = {{ piston_pos = "y" }}
+controller_to_plant = {{ u = "valve_cmd" }}
+[reference]
+kind = "step"
+final = 0.01
+[run]
+stop_time = 0.02
+[golden]
+file = "nan.csv"
+[golden.signals]
+piston_pos = {{ atol = 1e-9 }}
+""",
+        "utf-8",
+    )
+    report = tmp_path / "r"
+    code, out, err = _regress(capsys, str(path), "--report-dir", str(report), "--update-golden")
+    assert code == 1, out + err
+    assert "FAILED nan" in err and "co-simulation stopped at t = 0.0101 s" in err
+    assert not (tmp_path / "nan.csv").exists()
+    partial = read_signal_csv(report / "nan.partial.csv")
+    assert partial["time"][-1] == pytest.approx(0.0101)
+    assert sorted(p.name for p in report.iterdir()) == [
+        OutputLock.NAME,
+        "junit.xml",
+        "nan.partial.csv",
+        "summary.md",
+    ]

@@ -467,11 +467,16 @@ def _run_checks(
                 raise InputError(f"{name}: the golden file was not read")
             signals = tuple(check_golden(scenario, data, golden))
         elif all(c.passed for c in thresholds):
-            try:
-                write_signal_csv(scenario.golden.file, golden_columns(scenario, data))
-                updated = True
-            except OutputError as exc:
-                problem = f"golden file not rewritten: {exc}"
+            columns = golden_columns(scenario, data)
+            bad = [n for n, c in columns.items() if not np.all(np.isfinite(c))]
+            if bad:  # a golden file must be able to judge the next run
+                problem = f"golden file not rewritten: {', '.join(bad)} not finite in this run"
+            else:
+                try:
+                    write_signal_csv(scenario.golden.file, columns)
+                    updated = True
+                except OutputError as exc:
+                    problem = f"golden file not rewritten: {exc}"
         else:  # never bake a regression into the golden file
             problem = "golden file not rewritten: a threshold is violated"
     message = problem
