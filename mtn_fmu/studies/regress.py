@@ -54,7 +54,7 @@ import tempfile
 import time
 import traceback
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -384,7 +384,7 @@ def _artifacts(report_dir: Path, name: str) -> list[Path]:
     return [report_dir / f"{name}{suffix}" for suffix in ARTIFACT_SUFFIXES]
 
 
-def _keep(write, what: str) -> tuple[tuple[Path, ...], str]:
+def _keep(write: Callable[[], Path], what: str) -> tuple[tuple[Path, ...], str]:
     """Run ``write`` (returning the path written); a failure is a note, not the verdict."""
     try:
         return (write(),), ""
