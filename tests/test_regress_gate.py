@@ -413,3 +413,21 @@ piston_pos = {{ atol = 1e-9 }}
         "nan.partial.csv",
         "summary.md",
     ]
+
+
+def test_an_interrupted_run_leaves_no_stale_report(tmp_path, capsys, monkeypatch, short_golden):
+    """Ctrl-C in the middle of a batch: the earlier run's junit.xml (all passed) and
+    summary.md are gone, nothing is written in their place."""
+    report = tmp_path / "r"
+    report.mkdir()
+    (report / "junit.xml").write_text('<testsuites failures="0"/>')
+    (report / "summary.md").write_text("# mtn-fmu regress: 1 passed\n")
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(regress, "run_scenario", interrupted)
+    path = _variant(tmp_path, short_golden, "v")
+    with pytest.raises(KeyboardInterrupt):
+        main(["regress", str(path), "--report-dir", str(report)])
+    assert sorted(p.name for p in report.iterdir()) == [OutputLock.NAME]
