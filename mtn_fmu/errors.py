@@ -13,12 +13,16 @@ base keeps ``except ValueError`` working as it did.
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
+
 __all__ = [
     "ControllerDivergedError",
     "InputError",
     "MTNError",
     "NonFiniteInputError",
     "RunError",
+    "did_you_mean",
 ]
 
 
@@ -40,3 +44,10 @@ class NonFiniteInputError(InputError):
 
 class ControllerDivergedError(RunError):
     """The controller's internal state left its bounds; it must be reset or restored."""
+
+
+def did_you_mean(name: str, known: Iterable[str]) -> str:
+    """The hint for an unknown ``name``: `` (did you mean 'x'?)`` naming the closest of
+    ``known`` (:func:`difflib.get_close_matches`), or ``""`` when none is close."""
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -29,6 +29,7 @@ from mtn_fmu.commissioning import (
     write_tuned_parameters,
 )
 from mtn_fmu.cosim import CosimulationError, cosimulate
+from mtn_fmu.cosim.loader import FmuLoadError, read_description
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp
 from mtn_fmu.errors import InputError
@@ -258,8 +259,15 @@ def cmd_validate(args: argparse.Namespace) -> int:
         if not Path(path).is_file():
             raise UsageError(f"FMU not found: {path}")
         try:
+            # a refused archive (a bomb, an absolute or symlink entry), not a zip, no or
+            # unparsable model description: exit 2; schema problems: exit 1, below
+            read_description(path, validate=False)
             problems = validate_fmu(str(path))
-        except Exception as exc:  # not a zip, no model description, ...
+        except FmuLoadError as exc:
+            print(f"mtn-fmu validate: {exc}", file=sys.stderr)
+            status = EXIT_USAGE
+            continue
+        except Exception as exc:  # FMPy's bare exceptions
             print(f"mtn-fmu validate: {path} is not a valid FMU: {exc}", file=sys.stderr)
             status = EXIT_USAGE
             continue
@@ -376,6 +384,7 @@ def _fmu_structure(path: Path):
     """The controller structure an FMU was built with (its BuildOptions)."""
 
     try:
+        read_description(path, validate=False)  # a refused archive or a bomb: FmuLoadError
         with zipfile.ZipFile(path) as z:
             options = read_build_options(z.read("modelDescription.xml"))
     except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError) as exc:
