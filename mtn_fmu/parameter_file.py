@@ -24,10 +24,18 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-from mtn_fmu.errors import InputError
+from mtn_fmu.errors import InputError, did_you_mean
+from mtn_fmu.outputs import read_input_file
 from mtn_fmu.parameters import ControllerStructure, ParameterValue
 
-__all__ = ["TABLES", "ParameterFile", "read_parameter_file", "toml_value", "write_parameter_file"]
+__all__ = [
+    "TABLES",
+    "ParameterFile",
+    "check_parameter_types",
+    "read_parameter_file",
+    "toml_value",
+    "write_parameter_file",
+]
 
 #: The tables a parameters file may hold.
 TABLES = ("parameters", "structure", "tune")
@@ -98,18 +106,24 @@ def read_parameter_file(path: str | Path) -> ParameterFile:
     Raises
     ------
     InputError
-        The file is missing, not TOML, or its tables are not of that form.
+        The file is missing, not a regular file (a FIFO, a device), over
+        :data:`~mtn_fmu.outputs.INPUT_FILE_LIMIT`, not UTF-8, not TOML (or nested too deeply
+        to read), or its tables are not of that form.
     """
     path = Path(path)
+    text = read_input_file(path, "parameters file")
     try:
-        data = tomllib.loads(path.read_text("utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read the parameters file {path}: {exc}") from exc
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path} is not a TOML file: {exc}") from exc
-    unknown = set(data) - set(TABLES)
+    except RecursionError as exc:
+        raise InputError(f"{path} is not a parameters file: its TOML is nested too deeply") from exc
+    unknown = sorted(set(data) - set(TABLES))
     if unknown:
-        raise InputError(f"{path}: unknown tables {sorted(unknown)} ({', '.join(TABLES)})")
+        raise InputError(
+            f"{path}: unknown table [{unknown[0]}]{did_you_mean(unknown[0], TABLES)}; "
+            f"a parameters file has {', '.join(TABLES)}"
+        )
     values = data.get("parameters")
     if not isinstance(values, dict) or not values:
         raise InputError(f"{path} has no [parameters] table of FMU parameter values")
@@ -119,12 +133,63 @@ def read_parameter_file(path: str | Path) -> ParameterFile:
     structure = None
     if "structure" in data:
         s = data["structure"]
-        known = {f.name for f in dataclasses.fields(ControllerStructure)}
-        if not isinstance(s, dict) or set(s) - known:
-            raise InputError(f"{path}: [structure] takes {sorted(known)}")
+        known = [f.name for f in dataclasses.fields(ControllerStructure)]
+        extra = sorted(set(s) - set(known)) if isinstance(s, dict) else []
+        if not isinstance(s, dict) or extra:
+            hint = f"unknown key {extra[0]!r}{did_you_mean(extra[0], known)}; " if extra else ""
+            raise InputError(f"{path}: [structure]: {hint}it takes {', '.join(known)}")
         try:
             structure = ControllerStructure(**s)
         except (TypeError, ValueError) as exc:
             raise InputError(f"{path}: [structure]: {exc}") from exc
     record = data.get("tune", {})
     return ParameterFile(structure, dict(values), path, record if isinstance(record, dict) else {})
+
+
+#: FMI 2.0 and 3.0 types whose values are numbers (an enumeration also takes an item's name).
+_NUMBER_TYPES = (
+    "Real",
+    "Float64",
+    "Float32",
+    "Integer",
+    *(f"{u}Int{bits}" for u in ("", "U") for bits in (8, 16, 32, 64)),
+)
+
+
+def check_parameter_types(
+    file: ParameterFile, types: Mapping[str, str], what: str = "the controller FMU"
+) -> None:
+    """Check a parameters file's values against the FMU's parameters, ``types``
+    (name -> FMI type, ``"Real"``, ``"Boolean"``, ...): every name is one of them, and a
+    number is where a number belongs (not ``"0.05"``, not ``true``), a bool where a Boolean
+    does.
+
+    Raises
+    ------
+    InputError
+        Naming the file and the key; an unknown name with the closest known one.
+    """
+    where = file.path if file.path is not None else "parameters file"
+    for name, value in file.values.items():
+        kind = types.get(name)
+        if kind is None:
+            raise InputError(
+                f"{where}: [parameters] {name!r} is not a parameter of {what}"
+                f"{did_you_mean(name, types)} ({len(types)} parameters)"
+            )
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if kind in _NUMBER_TYPES and not number:
+            raise InputError(
+                f"{where}: [parameters] {name!r} is a {kind}: it needs a number, not "
+                f"{toml_value(value)}"
+            )
+        if kind == "Boolean" and not isinstance(value, bool):
+            raise InputError(
+                f"{where}: [parameters] {name!r} is a Boolean: it needs true or false, not "
+                f"{toml_value(value)}"
+            )
+        if kind == "Enumeration" and not (number or isinstance(value, str)):
+            raise InputError(
+                f"{where}: [parameters] {name!r} is an Enumeration: it needs an item's name or "
+                f"number, not {toml_value(value)}"
+            )

@@ -19,7 +19,11 @@ from fmpy.validation import validate_fmu
 from controller_fmu.export import read_build_options
 from controller_fmu.native.build import build_native_fmu, controller_model
 from controller_fmu.native.toolchain import LINUX64, platform_report, select_platforms
-from controller_fmu.variables import parameter_values, parameters_from_file_values
+from controller_fmu.variables import (
+    controller_spec,
+    parameter_values,
+    parameters_from_file_values,
+)
 from mtn_fmu.build import build_all, build_native_fmus, variable_docs
 from mtn_fmu.commissioning import (
     TuneError,
@@ -33,7 +37,7 @@ from mtn_fmu.cosim.loader import FmuLoadError, read_description
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp
 from mtn_fmu.errors import InputError
-from mtn_fmu.parameter_file import read_parameter_file
+from mtn_fmu.parameter_file import check_parameter_types, read_parameter_file
 from mtn_fmu.parameters import ControllerStructure
 from mtn_fmu.presets import preset
 from mtn_fmu.reference import Reference, SineReference, StepReference, TableReference
@@ -80,6 +84,8 @@ def cmd_build(args: argparse.Namespace) -> int:
                     f"{args.parameters} is for {tuned.structure}, the options ask for {structure}"
                 )
             structure = tuned.structure
+        spec = controller_spec(structure).variables
+        check_parameter_types(tuned, {v.name: v.type for v in spec if v.causality == "parameter"})
         params = parameters_from_file_values(tuned.values, structure)
     args.fmi_version = args.fmi_version or [2, 3]
     native = args.native and structure.approximator == "mtn"
@@ -200,7 +206,9 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     if args.parameters is not None:
         if not controller.is_file():
             raise UsageError(f"FMU not found: {controller}")
-        _, ctrl_params = _parameters_file(args.parameters, _fmu_structure(controller))
+        _, ctrl_params = _parameters_file(
+            args.parameters, _fmu_structure(controller), fmu=controller
+        )
         if step_size is None and "sample_time" in ctrl_params:
             step_size = float(ctrl_params["sample_time"])  # one sample per communication step
     ctrl_params.update(_parse_assignments(args.set_controller))
@@ -352,13 +360,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _parameters_file(path: Path | None, structure):
+def _parameters_file(path: Path | None, structure, fmu: Path | None = None):
     """``(structure, values)`` of a parameters file (``mtn-fmu tune``'s output): the file's
     structure must be the controller's."""
 
     if path is None:
         return structure, {}
     tuned = read_parameter_file(path)
+    if fmu is not None:  # its names and value types against the FMU's parameters
+        variables = read_description(fmu, validate=False).modelVariables
+        types = {v.name: v.type for v in variables if v.causality == "parameter"}
+        check_parameter_types(tuned, types, f"the controller FMU {fmu.name}")
     if tuned.structure is not None and structure is not None and tuned.structure != structure:
         raise UsageError(
             f"{path} is for a controller with {tuned.structure}; this one has {structure} "

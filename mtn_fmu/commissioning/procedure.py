@@ -8,8 +8,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from fmpy import read_model_description
-
 from controller_fmu.native.build import build_native_fmu, controller_model
 from controller_fmu.native.toolchain import LINUX64
 from mtn_fmu.commissioning.check import (
@@ -41,6 +39,7 @@ from mtn_fmu.commissioning.request import (
     TuneInputError,
     TuneRequest,
 )
+from mtn_fmu.cosim.loader import FmuLoadError, read_description
 
 __all__ = [
     "tune",
@@ -51,9 +50,9 @@ def _step_size(request: TuneRequest) -> float:
     if request.sample_time is not None:
         return request.sample_time
     try:
-        md = read_model_description(str(request.plant_fmu))
-    except Exception as exc:  # not a zip, no description: the runner says it properly
-        raise TuneInputError(f"{request.plant_fmu} is not a valid FMU: {exc}") from exc
+        md = read_description(request.plant_fmu)
+    except FmuLoadError as exc:  # not a zip, a refused archive, no or a bad description
+        raise TuneInputError(str(exc)) from exc
     ex = md.defaultExperiment
     return float(ex.stepSize) if ex is not None and ex.stepSize else 1e-3
 

@@ -29,7 +29,6 @@ import ctypes
 import math
 import shutil
 import tempfile
-import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +40,13 @@ from fmpy.fmi1 import FMICallException
 from numpy.typing import NDArray
 
 from controller_fmu.export import fmi_parameter_values, ssp_parameter_values
-from mtn_fmu.cosim.loader import FmuLoadError, initialize, load_fmu
+from mtn_fmu.cosim.loader import (
+    FmuLoadError,
+    check_archive,
+    extract_archive,
+    initialize,
+    load_fmu,
+)
 from mtn_fmu.cosim.runner import CosimulationError, CosimulationResult
 from mtn_fmu.cosim.ssp import OSP
 from mtn_fmu.errors import InputError
@@ -365,10 +370,13 @@ def simulate_ssp_libcosim(
     path = Path(ssp_file)
     if not path.is_file():
         raise FmuLoadError(f"SSP file not found: {path}")
-    ssp_parameter_values(path, host_sets_enumerations=False)  # its loader ignores enumerations
     with tempfile.TemporaryDirectory(prefix="mtn_ssp_") as tmp:
-        with zipfile.ZipFile(path) as z:
-            z.extractall(tmp)
+        # entries and sizes checked before extracting; the FMUs in it, which libcosim
+        # extracts itself, checked too
+        extract_archive(path, tmp, what="SSP file")
+        for inner in sorted(Path(tmp).rglob("*.fmu")):
+            check_archive(inner)
+        ssp_parameter_values(path, host_sets_enumerations=False)  # its loader ignores enums
         fixed = ElementTree.parse(Path(tmp) / "SystemStructure.ssd").find(
             f".//{{{OSP}}}FixedStepAlgorithm"
         )

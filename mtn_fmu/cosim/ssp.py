@@ -29,10 +29,10 @@ from typing import Any
 from xml.dom import minidom
 from xml.etree.ElementTree import Element, SubElement, register_namespace, tostring
 
-from fmpy import read_model_description
 from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd
 
 from controller_fmu.export import fmi_parameter_values
+from mtn_fmu.cosim.loader import read_description
 from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import ParameterValue
 
@@ -57,7 +57,7 @@ def _connector(parent: Element, name: str, kind: str) -> None:
 
 
 def _variable_types(fmu: Path) -> dict[str, str]:
-    return {v.name: v.type for v in read_model_description(str(fmu)).modelVariables}
+    return {v.name: v.type for v in read_description(fmu).modelVariables}
 
 
 def _parameter_bindings(

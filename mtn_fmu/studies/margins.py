@@ -39,9 +39,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fmpy import read_model_description
 from tqdm import tqdm
 
+from mtn_fmu.cosim.loader import read_description
 from mtn_fmu.errors import InputError
 from mtn_fmu.paper import Scenario as StudyScenario
 from mtn_fmu.parameter_file import read_parameter_file
@@ -100,7 +100,7 @@ def plant_constants(plant_fmu: str | Path) -> dict[str, float]:
     value, without the initial state (names starting ``x0``, ending ``_0`` or ``_start``,
     or a lower-case word and ``0``)."""
 
-    md = read_model_description(str(plant_fmu))
+    md = read_description(plant_fmu)  # a refused archive or no FMU: FmuLoadError
     out = {}
     for v in md.modelVariables:
         real = v.type in ("Real", "Float64")  # FMI 2.0, FMI 3.0
