@@ -19,6 +19,7 @@ else:  # pragma: no cover - Python 3.10
 
 from mtn_fmu.studies.scenario.records import (
     DEFAULT_CONTROLLER_RECORD,
+    MAX_SWEEP_RUNS,
     METRICS,
     Connections,
     ControllerBuild,
@@ -344,7 +345,7 @@ def _golden(top: _Table) -> GoldenSpec:
 
 
 def _sweep(top: _Table) -> SweepSpec:
-    t = top.table("sweep", ("kind", "runs", "seed", "parameters"))
+    t = top.table("sweep", ("kind", "runs", "seed", "run_limit", "parameters"))
     kind = t.require("kind")
     params = t.table("parameters", None)
     axes = []
@@ -378,4 +379,10 @@ def _sweep(top: _Table) -> SweepSpec:
             )
         else:
             raise ScenarioError(key, f"must be a list or a table, got {value!r}")
-    return SweepSpec(kind=kind, parameters=tuple(axes), runs=t.get("runs"), seed=t.get("seed", 0))
+    return SweepSpec(
+        kind=kind,
+        parameters=tuple(axes),
+        runs=t.get("runs"),
+        seed=t.get("seed", 0),
+        run_limit=t.get("run_limit", MAX_SWEEP_RUNS),
+    )

@@ -28,6 +28,7 @@ else:  # pragma: no cover - Python 3.10
 
 __all__ = [
     "DEFAULT_CONTROLLER_RECORD",
+    "MAX_SWEEP_RUNS",
     "METRICS",
     "Connections",
     "ControllerBuild",
@@ -444,14 +445,22 @@ class SweepParameter:
         return self.name.partition(".")[2]
 
 
+#: The most runs a sweep may plan unless its ``run_limit`` says more: a grid's size (the
+#: product of its axes' lengths) and a Monte Carlo count are checked against it before a
+#: single run is expanded (a 300^4 grid is 8.1e9 runs: refused at once, not a MemoryError).
+MAX_SWEEP_RUNS = 100_000
+
+
 @dataclass(frozen=True)
 class SweepSpec:
-    """A parameter study over the scenario: a full ``grid`` or ``monte_carlo`` draws."""
+    """A parameter study over the scenario: a full ``grid`` or ``monte_carlo`` draws;
+    ``run_limit`` bounds its number of runs (default :data:`MAX_SWEEP_RUNS`)."""
 
     kind: str
     parameters: tuple[SweepParameter, ...]
     runs: int | None = None
     seed: int = 0
+    run_limit: int = MAX_SWEEP_RUNS
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "parameters", tuple(self.parameters))
@@ -479,6 +488,18 @@ class SweepSpec:
                 )
         else:
             _integer("sweep.runs", self.runs, 1)
+        _integer("sweep.run_limit", self.run_limit, 1)
+        if self.kind == "grid":
+            lengths = [len(p.values or ()) for p in self.parameters]
+            count, what = math.prod(lengths), "x".join(map(str, lengths)) + " grid"
+        else:
+            count, what = int(self.runs or 0), "Monte Carlo study"
+        if count > self.run_limit:  # before a single run is expanded
+            raise ScenarioError(
+                "sweep",
+                f"a {what} of {count} runs is over the limit of {self.run_limit} runs (set "
+                f"run_limit = {count} in the [sweep] table to run it all the same)",
+            )
 
 
 @dataclass(frozen=True)
