@@ -180,16 +180,16 @@ def check_parameter_types(
         number = isinstance(value, (int, float)) and not isinstance(value, bool)
         if kind in _NUMBER_TYPES and not number:
             raise InputError(
-                f"{where}: [parameters] {name!r} is a {kind}: it needs a number, not "
+                f"{where}: [parameters] {name!r} is of type {kind}: it needs a number, not "
                 f"{toml_value(value)}"
             )
         if kind == "Boolean" and not isinstance(value, bool):
             raise InputError(
-                f"{where}: [parameters] {name!r} is a Boolean: it needs true or false, not "
+                f"{where}: [parameters] {name!r} is of type Boolean: it needs true or false, not "
                 f"{toml_value(value)}"
             )
         if kind == "Enumeration" and not (number or isinstance(value, str)):
             raise InputError(
-                f"{where}: [parameters] {name!r} is an Enumeration: it needs an item's name or "
-                f"number, not {toml_value(value)}"
+                f"{where}: [parameters] {name!r} is of type Enumeration: it needs an item's "
+                f"name or number, not {toml_value(value)}"
             )
