@@ -121,7 +121,7 @@ def read_parameter_file(path: str | Path) -> ParameterFile:
     unknown = sorted(set(data) - set(TABLES))
     if unknown:
         raise InputError(
-            f"{path}: unknown table [{unknown[0]}]{did_you_mean(unknown[0], TABLES)}; "
+            f"{path}: unknown tables {unknown}{did_you_mean(unknown[0], TABLES)}; "
             f"a parameters file has {', '.join(TABLES)}"
         )
     values = data.get("parameters")

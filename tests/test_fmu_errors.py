@@ -459,8 +459,8 @@ def _corrupt(kind: str, where: Path, good_fmu: Path) -> Path:
 
 CORRUPT = [
     ("random", "is not a valid FMU: File is not a zip file"),
-    ("empty_zip", "is not a valid FMU: \"There is no item named 'modelDescription.xml'"),
-    ("no_model_description", "is not a valid FMU: \"There is no item named 'modelDescription.xml'"),
+    ("empty_zip", "is not a valid FMU: it has no modelDescription.xml"),
+    ("no_model_description", "is not a valid FMU: it has no modelDescription.xml"),
     ("bad_xml", "is not a valid FMU"),
     ("model_exchange_only", "is not an FMI 2.0 co-simulation FMU"),
     ("missing", "FMU not found"),

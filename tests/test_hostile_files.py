@@ -256,7 +256,7 @@ def test_too_little_free_space_is_refused_before_writing(c_plant_fmu, tmpdir_wat
 @pytest.mark.parametrize(
     ("content", "message"),
     [
-        (b"hello", "not a valid FMU: not a zip archive"),
+        (b"hello", "not a valid FMU: File is not a zip file"),
         ({"a.txt": "x"}, "not a valid FMU: it has no modelDescription.xml"),
         ({"modelDescription.xml": "<fmiModelDescription"}, "not a valid FMU: Couldn't find end"),
     ],
@@ -378,7 +378,7 @@ def test_a_fifo_or_a_device_is_refused_at_once(tmp_path, no_hang):
     [
         ("\xff", None),  # written as bytes below
         ("[parameters\n", "is not a TOML file"),
-        ("[parameter]\nx = 1\n", "unknown table [parameter] (did you mean 'parameters'?)"),
+        ("[parameter]\nx = 1\n", "unknown tables ['parameter'] (did you mean 'parameters'?)"),
         ("[structure]\nnn = 3\n[parameters]\nx = 1\n", "unknown key 'nn' (did you mean 'n'?)"),
     ],
 )

@@ -198,7 +198,7 @@ def _open_archive(path: Path, what: str) -> zipfile.ZipFile:
     try:
         return zipfile.ZipFile(path)
     except zipfile.BadZipFile as exc:
-        raise FmuLoadError(f"{path} is not a valid {what}: not a zip archive ({exc})") from exc
+        raise FmuLoadError(f"{path} is not a valid {what}: {exc}") from exc
     except (OSError, ValueError, EOFError, RuntimeError, NotImplementedError) as exc:
         raise FmuLoadError(f"{path} is not a valid {what}: {exc}") from exc
 
