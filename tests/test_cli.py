@@ -515,13 +515,12 @@ def test_validate_good_fmus(built_fmus, capsys):
     ]
 
 
-def test_validate_zip_without_model_description_is_exit_1(tmp_path, capsys):
+def test_validate_zip_without_model_description_is_exit_2(tmp_path, capsys):
     bad = tmp_path / "empty.fmu"
     zipfile.ZipFile(bad, "w").close()
-    assert main(["validate", str(bad)]) == 1
+    assert main(["validate", str(bad)]) == 2  # not an FMU: unusable input
     err = capsys.readouterr().err
-    assert err.startswith(f"mtn-fmu validate: {bad}: 1 problem(s)")
-    assert "modelDescription.xml" in err
+    assert err == f"mtn-fmu validate: {bad} is not a valid FMU: it has no modelDescription.xml\n"
 
 
 def test_validate_failure_message_is_on_stderr(tmp_path, capsys):

@@ -273,7 +273,7 @@ def test_parameters_file_errors(tmp_path):
     bad.write_text('[structure]\nn = 9\n[parameters]\n"control.k" = 2.0\n')
     with pytest.raises(ValueError, match=r"\[structure\]"):
         read_parameter_file(bad)
-    with pytest.raises(ValueError, match="cannot read"):
+    with pytest.raises(ValueError, match=r"missing\.toml does not exist"):
         read_parameter_file(tmp_path / "missing.toml")
 
 
