@@ -460,7 +460,8 @@ class SweepSpec:
     parameters: tuple[SweepParameter, ...]
     runs: int | None = None
     seed: int = 0
-    run_limit: int = MAX_SWEEP_RUNS
+    # not part of what the sweep is (its journal's fingerprint is the repr): a bound on it
+    run_limit: int = field(default=MAX_SWEEP_RUNS, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "parameters", tuple(self.parameters))
