@@ -499,3 +499,21 @@ def test_the_sweep_cli_refuses_a_huge_grid_and_runs(tmp_path, capsys):
     )
     with pytest.raises(ScenarioError, match="a 4 grid of 4 runs is over the limit of 3 runs"):
         load_scenario(small)
+
+
+def test_the_sweep_cli_refuses_a_hostile_fmu_before_any_run(
+    hostile_dir, built_fmus, tmp_path, tmpdir_watch, capsys
+):
+    plant = hostile_dir / "symlink.fmu"
+    path = _write(
+        tmp_path / "s.toml",
+        f'[controller]\nfmu = "{Path(built_fmus[0]).as_posix()}"\n'
+        f'[plant]\nfmu = "{plant.as_posix()}"\n[connections]\n'
+        'plant_to_controller = { piston_pos = "y" }\ncontroller_to_plant = { u = "valve_cmd" }\n'
+        '[reference]\nkind = "step"\nfinal = 1.0\n[run]\nstop_time = 0.01\nstep_size = 1e-4\n'
+        '[sweep]\nkind = "grid"\n[sweep.parameters]\n"controller.control.k" = [1.0, 2.0]\n',
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--output-dir", str(out), "--workers", "1"]) == 2
+    assert "'resources/link' is a symbolic link" in capsys.readouterr().err
+    assert not out.exists() and list(tmpdir_watch.iterdir()) == []

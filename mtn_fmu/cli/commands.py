@@ -318,6 +318,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if scenario.sweep is None:
         raise UsageError(f"{args.scenario}: no [sweep] table (see scenarios/README.md)")
+    for setup in (scenario.controller, scenario.plant):  # a refused FMU: exit 2 at once,
+        if setup.path is not None:  # not one failed run after another
+            read_description(setup.path, validate=False)
     changes = {}
     if args.runs is not None:
         if scenario.sweep.kind != "monte_carlo":
