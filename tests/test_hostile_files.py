@@ -517,3 +517,36 @@ def test_the_sweep_cli_refuses_a_hostile_fmu_before_any_run(
     assert main(["sweep", str(path), "--output-dir", str(out), "--workers", "1"]) == 2
     assert "'resources/link' is a symbolic link" in capsys.readouterr().err
     assert not out.exists() and list(tmpdir_watch.iterdir()) == []
+
+
+def test_an_ssp_with_a_hostile_entry_or_fmu_is_refused(
+    hostile_dir, built_fmus, c_plant_fmu, tmp_path, tmpdir_watch
+):
+    from mtn_fmu.cosim.libcosim import simulate_ssp_libcosim
+    from mtn_fmu.cosim.ssp import write_ssp
+
+    good = write_ssp(
+        tmp_path / "loop.ssp",
+        built_fmus[0],
+        c_plant_fmu,
+        plant_to_controller={"piston_pos": "y"},
+        controller_to_plant={"u": "valve_cmd"},
+        stop_time=0.01,
+        step_size=1e-4,
+        reference_value=1.0,
+    )
+    with zipfile.ZipFile(good) as z:
+        inner = next(n for n in z.namelist() if n.endswith(f"{c_plant_fmu.stem}.fmu"))
+    bad_entry = _copy_with(good, tmp_path / "entry.ssp", _entry("../evil.txt"))
+    with pytest.raises(FmuLoadError, match=r"its entry '\.\./evil\.txt' points outside"):
+        simulate_ssp_libcosim(bad_entry, 0.01, record=("plant.piston_pos",))
+    bad_fmu = tmp_path / "inner.ssp"
+    with zipfile.ZipFile(good) as a, zipfile.ZipFile(bad_fmu, "w") as b:
+        for info in a.infolist():
+            swap = info.filename == inner
+            b.writestr(info, (hostile_dir / "symlink.fmu").read_bytes() if swap else a.read(info))
+    with pytest.raises(FmuLoadError, match="'resources/link' is a symbolic link"):
+        simulate_ssp_libcosim(bad_fmu, 0.01, record=("plant.piston_pos",))
+    assert list(tmpdir_watch.iterdir()) == []
+    result = simulate_ssp_libcosim(good, 0.01, record=("plant.piston_pos",))
+    assert len(result) == 101 and 0.0 < result["plant.piston_pos"][-1] < 1.0
