@@ -1,6 +1,8 @@
 """One FMU loader for every tool: read and check the model description, extract what this
 platform needs, instantiate (FMI 2.0 or 3.0 co-simulation) with the FMU's messages in a log,
-and set start values by the variables' declared types.
+and set start values by the variables' declared types. Every FMU (and SSP) archive is
+checked before it is read or extracted: a hostile entry or a zip bomb is an
+:class:`FmuLoadError` (exit 2), never a file outside the temporary directory or a full disk.
 
 The runner (:func:`mtn_fmu.cosim.cosimulate`), the tuner, the margins study and the paper
 study load FMUs through this module; FMPy's ``fmi2``/``fmi3`` bindings do the FMI calls.
@@ -101,11 +103,18 @@ class ExtractedFmu:
 def extract_fmu(path: str | Path) -> ExtractedFmu:
     """Check that ``path`` is an FMI 2.0 or 3.0 co-simulation FMU and extract it.
 
+    The archive is checked entry by entry and by its total size before anything is
+    extracted (:func:`check_archive`), and extracted by :func:`extract_archive` into a
+    new temporary directory, removed again on any error.
+
     Raises
     ------
     FmuLoadError
-        The file is missing, not an FMU, of another FMI version or kind, or a Python FMU
-        without the resource file its runtime needs.
+        The file is missing, a refused archive (an absolute, backslash, drive, ``..`` or
+        symbolic-link entry, more than :func:`max_unpacked` bytes), not an FMU, of another
+        FMI version or kind, or a Python FMU without the resource file its runtime needs.
+    OutputError
+        The temporary directory has no room for the files.
     """
     path = Path(path)
     md = read_description(path)
