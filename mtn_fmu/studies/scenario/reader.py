@@ -3,13 +3,12 @@
 
 from __future__ import annotations
 
-import difflib
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from mtn_fmu.errors import InputError
+from mtn_fmu.errors import InputError, did_you_mean
 from mtn_fmu.outputs import read_input_file
 from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.reference import SineReference, StepReference, TableReference
@@ -21,6 +20,7 @@ else:  # pragma: no cover - Python 3.10
 
 from mtn_fmu.studies.scenario.records import (
     DEFAULT_CONTROLLER_RECORD,
+    MAX_SWEEP_RUNS,
     METRICS,
     Connections,
     ControllerBuild,
@@ -68,8 +68,7 @@ class _Table:
             allowed = tuple(allowed)
             for key in self.data:
                 if key not in allowed:
-                    close = difflib.get_close_matches(key, allowed, n=1)
-                    hint = f" (did you mean {close[0]!r}?)" if close else ""
+                    hint = did_you_mean(key, allowed)
                     raise ScenarioError(
                         _key(where, key), f"unknown key{hint}; known keys: {', '.join(allowed)}"
                     )
@@ -379,7 +378,7 @@ def _golden(top: _Table) -> GoldenSpec:
 
 
 def _sweep(top: _Table) -> SweepSpec:
-    t = top.table("sweep", ("kind", "runs", "seed", "parameters"))
+    t = top.table("sweep", ("kind", "runs", "seed", "run_limit", "parameters"))
     kind = t.require("kind")
     params = t.table("parameters", None)
     axes = []
@@ -413,4 +412,10 @@ def _sweep(top: _Table) -> SweepSpec:
             )
         else:
             raise ScenarioError(key, f"must be a list or a table, got {value!r}")
-    return SweepSpec(kind=kind, parameters=tuple(axes), runs=t.get("runs"), seed=t.get("seed", 0))
+    return SweepSpec(
+        kind=kind,
+        parameters=tuple(axes),
+        runs=t.get("runs"),
+        seed=t.get("seed", 0),
+        run_limit=t.get("run_limit", MAX_SWEEP_RUNS),
+    )
