@@ -32,6 +32,7 @@ LAYER_OF_MODULE = {
     "test_paper_tuning": "core",
     "test_plants": "core",
     "test_plotting": "core",
+    "test_readme": "core",
     "test_shaping": "core",
     "test_c_plant_fmu": "fmu",
     "test_example_plants": "fmu",

@@ -28,7 +28,7 @@ def _bounded(result):
     assert np.abs(result["y"]).max() < 1.5
 
 
-# Measured with the package defaults (the figures of the README's results table, printed by
+# Measured with the package defaults (the figures of docs/algorithm.md's results table, printed by
 # ``python -m examples.hydraulic_step``). The default design is smooth: the pins hold to
 # relative 1e-6 across BLAS builds (the C controller, with its own Cholesky, agrees to
 # 2.5e-14 in y; tests/test_native_fmu.py). A 5 % change of control.k moves the step RMSE

@@ -77,7 +77,7 @@ def test_linear_observer_refuses_what_it_cannot_design():
         linear_observer(3, -1.0, H)
 
 
-# Measured (``python -m examples.differentiator_accuracy`` prints the README's table): the
+# Measured (``python -m examples.differentiator_accuracy`` prints docs/algorithm.md's table): the
 # largest error over the second half relative to each derivative's peak. The linear
 # observer is smooth: its figures hold to rounding. Levant's sign function turns a last-bit
 # difference of libm's pow into a different chatter: its figures hold to LEVANT_REL.

@@ -1,5 +1,5 @@
 """The identification law (20)-(26) open loop: W_hat converges to the exact W* (the
-experiment and the README's table: ``examples/identification.py``)."""
+experiment and docs/algorithm.md's table: ``examples/identification.py``)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from examples import identification
 from mtn_fmu import EstimatorParameters, MTNController, MTNParameters
 from plant_models import HydraulicServo
 
-# Measured (``python -m examples.identification``, the README's table): the relative weight
+# Measured (``python -m examples.identification``, docs/algorithm.md's table): the relative weight
 # error at 1, 2, 3 s and the identified 1/B_n over the true one at 3 s. Levant's sign
 # function makes the last bits of BLAS and libm matter, so its pins hold to PLATFORM_REL;
 # the linear observer's to 1e-6.

@@ -24,7 +24,7 @@ def test_hydraulic_step_example(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_tune_study_on_the_motor_driven_link(tmp_path):
-    """One plant of ``examples/tune_study.py`` (the README's commissioning table): tune it,
+    """One plant of ``examples/tune_study.py`` (docs/commissioning.md's table): tune it,
     cosimulate with the file, build with the file and run it in a bare FMPy loop."""
     from examples import tune_study
 
@@ -86,7 +86,7 @@ def test_tune_study_commissions_all_eight_plants(tmp_path):
         assert row.plain_gap == 0.0
     text = tune_study.table(rows)
     assert text.count("| 6 of 6 |") == len(tune_study.PLANTS)
-    # margins --parameters --quick on the new plants (the README's summary): measured
+    # margins --parameters --quick on the new plants (docs/margins.md's summary): measured
     by_key = {r.key: r for r in rows}
     for key, (runs, missed) in {
         # emissivity x2 > 1: the FMU refuses it; T_amb x2 and the heater's range narrowed
@@ -102,7 +102,7 @@ def test_tune_study_commissions_all_eight_plants(tmp_path):
 
 @pytest.mark.slow
 def test_the_tuned_hydraulic_design_against_tables_1_and_2(tmp_path):
-    """The README's second commissioning table (``tune_study.hydraulic_side_by_side``): the
+    """docs/commissioning.md's second table (``tune_study.hydraulic_side_by_side``): the
     paper's two scenarios with the package defaults, the tuned design, the tuned design
     with its shaping off, and the tuned shaped reference itself, measured; then the paper's
     numbers as their own checks: Table 1 met, Table 2 missed by the shaping's own lag."""
@@ -131,7 +131,7 @@ def test_the_tuned_hydraulic_design_against_tables_1_and_2(tmp_path):
 
 @pytest.mark.slow
 def test_design_choices_each_undone(native_fmus, tmp_path):
-    """``examples/design_choices.py`` (the README's departures table), the 1 s runs: each
+    """``examples/design_choices.py`` (docs/algorithm.md's departures table), the 1 s runs: each
     choice of the defaults against the change that undoes it, measured."""
     from examples import design_choices as dc
     from mtn_fmu.parameters import ControllerStructure
@@ -149,7 +149,7 @@ def test_design_choices_each_undone(native_fmus, tmp_path):
         kept = dc.measure(choice, controllers, plant, undone=False)
         undone = dc.measure(choice, controllers, plant, undone=True)
         figures[choice.undone, choice.case] = (kept, undone)
-    # measured: python -m examples.design_choices (the README's table)
+    # measured: python -m examples.design_choices (docs/algorithm.md's table)
     expected = {
         "Levant's (8), L = 3e9": [(6.26e-11, 0.0157), (0.00746, 0.0379)],
         "the paper's gradient law (gain 0.01)": [(2.1e-5, 0.023)],

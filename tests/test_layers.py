@@ -1,7 +1,7 @@
 """The house: the layers import in one direction, the core runs without FMI, and no
 module grows past 700 lines without saying why.
 
-Layers, lowest first (the README's Layout table):
+Layers, lowest first (the Layout table, ``docs/layout.md``):
 
 0. the FMI-free core, the modules directly in ``mtn_fmu`` (the algorithm, its parameter
    records and presets, reference and shaping, metrics, the pure-Python loop, the
@@ -194,14 +194,18 @@ def test_the_layer_rules_catch_an_upward_import(tmp_path):
 
 
 def _layout_section() -> str:
+    """``docs/layout.md``, the page the README's Layout section links (its whole table)."""
+    page = (ROOT / "docs" / "layout.md").read_text("utf-8")
+    assert page.startswith("# Layout\n")
     readme = (ROOT / "README.md").read_text("utf-8")
-    start = readme.index("## Layout\n")
-    return readme[start : readme.index("\n## ", start + 1)]
+    assert "## Layout\n" in readme and "(docs/layout.md)" in readme
+    return page
 
 
-def test_the_readme_layout_names_every_module_and_package():
-    """The README's Layout table and the house agree: every module of the core and every
-    package of the tools is in it, in its layer's rows, and every path it names exists."""
+def test_the_layout_page_names_every_module_and_package():
+    """The Layout table (``docs/layout.md``) and the house agree: every module of the core
+    and every package of the tools is in it, in its layer's rows, and every path it names
+    exists."""
     layout = _layout_section()
     rows = [line for line in layout.splitlines() if line.startswith("| ")]
     text_of_layer: dict[str, str] = {}

@@ -3,7 +3,7 @@ rests on (``cosimulate``'s delay, noise, quantisation, drive scale; the scenario
 ``[measurement]``).
 
 The short study (``MarginSpec.quick()``: every group, a few cases each, 1 s and 2 s) runs
-here on the native FMUs; the full one (482 runs, the README's table) is
+here on the native FMUs; the full one (482 runs, docs/margins.md's table) is
 ``python benchmarks/margins_study.py``.
 """
 

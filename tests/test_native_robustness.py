@@ -366,7 +366,7 @@ def test_fuzz_findings_and_seeds_replay_clean(fuzzers, target):
 
 
 def test_fuzz_regressions_are_committed():
-    # what the fuzzer found while the checks were written (README, "Reliability")
+    # what the fuzzer found while the checks were written (docs/native.md, "Reliability")
     names = {t: [p.name for p in regression_inputs(t)] for t in TARGETS}
     assert names["controller-fmi2"] == [
         "corrupt-state-index-out-of-bounds",

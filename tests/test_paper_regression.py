@@ -93,7 +93,7 @@ def test_fmu_runs_reproduce_the_tuning_search(reproduction):
 
 @pytest.mark.slow
 def test_ranking_by_the_rule(reproduction):
-    """What the README reports: with the rule's picks, the BPNN has the lowest RMSE in both
+    """What docs/paper.md reports: with the rule's picks, the BPNN has the lowest RMSE in both
     scenarios, then the RBF, then the MTN (whose identifying point has the slower prefilter)."""
     for scenario in SCENARIOS:
         rmse = {a: m.rmse for a, m in reproduction.metrics[scenario].items()}

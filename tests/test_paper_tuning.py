@@ -80,7 +80,7 @@ def test_committed_choices_are_the_choices_of_the_committed_table():
 
 
 def test_what_the_committed_search_found():
-    """The search's findings, as the README states them (the table keeps six digits)."""
+    """The search's findings, as docs/paper.md states them (the table keeps six digits)."""
     points = tune_paper.read_table(TABLE)
     assert {p.status for p in points} == {"ok"}  # all 36 converge
     assert all(p.delay_robust for p in points)  # and survive one sample of delay

@@ -390,7 +390,7 @@ def test_the_guides_count_the_parameters_of_the_model_description(built_fmus):
     params = [v for v in md.modelVariables if v.causality == "parameter"]
     tunable = sum(v.variability == "tunable" for v in params)
     root = Path(__file__).resolve().parent.parent
-    for name in ("docs/toolchains.md", "README.md"):
+    for name in ("docs/toolchains.md", "docs/fmus.md"):
         text = " ".join((root / name).read_text().split())
         counts = re.findall(r"(\d+) (?:are `tunable`|tunable parameters)", text)
         assert counts and {int(c) for c in counts} == {tunable}, (name, counts)
