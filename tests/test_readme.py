@@ -147,16 +147,21 @@ def test_every_relative_link_resolves(page):
 
 
 def test_the_quick_start_parses_into_its_steps():
-    """The block the slow test runs: its five steps on an example plant, after building it."""
+    """The block the slow test runs: after building an example plant, its variables, tune,
+    cosim with the file, the margins study, the tuned FMU built and run with nothing set."""
     commands = quick_start_commands()
     tools = [shlex.split(c)[:2] for c in commands]
     assert tools[0] == ["mtn-fmu", "build"] and "--example-plants" in commands[0]
-    assert [t[1] for t in tools[1:]] == ["info", "tune", "cosim", "margins", "build"], tools
-    assert "--parameters" in commands[5] and "--output-dir" in commands[5]
+    steps = [t[1] for t in tools[1:]]
+    assert steps == ["info", "tune", "cosim", "margins", "build", "cosim"], tools
+    assert "--parameters tuned.toml" in commands[3] and "--quick" in commands[4]
+    assert "--parameters tuned.toml --output-dir dist-tuned" in commands[5]
+    assert "--parameters" not in commands[6] and "dist-tuned/" in commands[6]
 
 
-#: What each quick-start command exits with, measured (the motor-driven link).
-QUICK_START_EXIT_CODES = (0, 0, 0, 0, 0, 0)
+#: What each quick-start command exits with, measured on the motor-driven link: the margins
+#: study exits 1 (24 of its 64 runs miss a target, none diverges), the rest 0.
+QUICK_START_EXIT_CODES = (0, 0, 0, 0, 1, 0, 0)
 
 
 @pytest.mark.slow
@@ -187,7 +192,28 @@ def test_the_quick_start_runs_as_written(tmp_path):
             done.stderr[-2000:],
         )
     shown = _section(_text(README), QUICK_START)
-    cosim = next(i for i, c in enumerate(commands) if shlex.split(c)[1] == "cosim")
-    metrics = next(line for line in outputs[cosim].splitlines() if line.startswith("RMSE"))
-    assert metrics in shown, metrics
+    # both co-simulations (with the file; the tuned FMU with nothing set) print the metrics
+    # the README shows, and the margins study the count of runs it shows
+    for index in (3, 6):
+        metrics = [line for line in outputs[index].splitlines() if line.startswith("RMSE")]
+        assert len(metrics) == 1 and metrics[0] in shown, (commands[index], metrics)
+    counts = re.search(r"(\d+) runs in .*: (\d+) run\(s\) miss a target", outputs[4])
+    assert counts and counts.group(0).split(": ")[1] in shown, outputs[4][-500:]
+    assert f"{counts.group(1)} runs" in shown
     assert (tmp_path / "tuned.toml").is_file() and (tmp_path / "dist-tuned").is_dir()
+
+
+@pytest.mark.fmu
+def test_the_tanks_input_gain_over_the_move_and_its_range():
+    """The README and docs/commissioning.md: the conical tank's input gain falls 2.2 times
+    over the study's move (0.25 to 0.85 m: its start plus ``--y-step 0.6``) and 2.7 times over
+    its range (to 1.05 m), from the plant's own linearisation."""
+    from plant_models.c_plants import linearisation
+
+    gain = {h: linearisation("conical_tank", h).input_gain for h in (0.25, 0.85, 1.05)}
+    assert gain[0.25] / gain[0.85] == pytest.approx(2.19, abs=0.005)
+    assert gain[0.25] / gain[1.05] == pytest.approx(2.69, abs=0.005)
+    readme = " ".join(_text(README).split())
+    assert "conical tank whose input gain falls 2.2 times over the move" in readme
+    page = " ".join(_text(ROOT / "docs" / "commissioning.md").split())
+    assert "falls 2.2 times over the move (0.25 to 0.85 m; 2.7 times over its range" in page
