@@ -22,7 +22,7 @@ QUICK_START = "## Quick start: your own plant FMU"
 #: The pages whose links are checked: the README, the changelog and the docs pages.
 LINKED_PAGES = (README, ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").glob("*.md")))
 
-_FENCE = re.compile(r"^```.*?^```[ \t]*$", re.S | re.M)
+_FENCE = re.compile(r"^[ \t]*```.*?^[ \t]*```[ \t]*$", re.S | re.M)
 _LINK = re.compile(r"!?\[(?:[^\]\[]|\[[^\]]*\])*\]\(([^)\s]+)\)")
 
 
