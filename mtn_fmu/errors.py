@@ -13,12 +13,17 @@ base keeps ``except ValueError`` working as it did.
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
+
 __all__ = [
     "ControllerDivergedError",
     "InputError",
     "MTNError",
     "NonFiniteInputError",
     "RunError",
+    "closest_name",
+    "did_you_mean",
 ]
 
 
@@ -40,3 +45,17 @@ class NonFiniteInputError(InputError):
 
 class ControllerDivergedError(RunError):
     """The controller's internal state left its bounds; it must be reset or restored."""
+
+
+def closest_name(name: str, choices: Iterable[str]) -> str | None:
+    """The one of ``choices`` closest to a misspelt ``name`` (:func:`difflib.get_close_matches`,
+    its default cutoff), or ``None`` when none is close."""
+    close = difflib.get_close_matches(name, list(choices), n=1)
+    return close[0] if close else None
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest of ``choices`` to ``name``, else ``""``:
+    the hint every "unknown name" message carries."""
+    close = closest_name(name, choices)
+    return f" (did you mean {close!r}?)" if close else ""

@@ -31,10 +31,14 @@ from numpy.typing import NDArray
 
 from controller_fmu.variables import coarse_step_message
 from mtn_fmu.cosim.loader import (
+    READABLE,
+    WRITABLE,
     FmuLoadError,
     LoadedFmu,
-    initialize,
+    check_supported,
+    initialize_reporting,
     load_fmu,
+    require_causality,
     require_variables,
 )
 from mtn_fmu.cosim.native_loop import (
@@ -202,7 +206,10 @@ def cosimulate(
     Raises
     ------
     FmuLoadError
-        A file is missing or not a usable FMU, or a named variable does not exist.
+        A file is missing or not a usable FMU (or has array variables), a named variable
+        does not exist, or a connection's source is not an output or its target not an
+        input; :class:`~mtn_fmu.cosim.loader.ParameterRefusedError`, an FMU refused the
+        parameter values at initialisation (the message carries its logged reason).
     CosimulationError
         An FMU returned an error or discard status; the FMU log and the partial result
         are attached.
@@ -222,10 +229,13 @@ def cosimulate(
         shutil.rmtree(ctrl.unzipped, ignore_errors=True)
         raise
     try:
+        check_supported(ctrl)
+        check_supported(plant)
         require_variables(ctrl, [*p2c.values(), reference_input], "controller input")
         require_variables(ctrl, [*c2p, *record_controller], "controller output")
         require_variables(plant, list(p2c), "plant output")
         require_variables(plant, [*c2p.values(), *record_plant], "plant input or recorded output")
+        _check_connections(ctrl, plant, p2c, c2p, reference_input)
         h = step_size if step_size is not None else _default_step(ctrl) or 1e-3
         span = stop_time - start_time
         if not (math.isfinite(h) and h > 0 and math.isfinite(span) and span > 0):
@@ -238,8 +248,11 @@ def cosimulate(
             raise InputError(f"drive_scale must be a finite number other than 0, got {drive_scale}")
 
         native = _choose_loop(loop, ctrl, plant)
-        for fmu, values in ((ctrl, controller_parameters), (plant, plant_parameters)):
-            initialize(fmu, values, start_time, stop_time)
+        for fmu, values, role in (
+            (ctrl, controller_parameters, "controller"),
+            (plant, plant_parameters, "plant"),
+        ):
+            initialize_reporting(fmu, values, start_time, stop_time, log, role)
 
         plant_out = list(dict.fromkeys([*p2c, *record_plant]))
         ctrl_in = [*p2c.values(), reference_input]
@@ -309,6 +322,39 @@ def cosimulate(
                 pass
             fmu.instance.freeInstance()
             shutil.rmtree(fmu.unzipped, ignore_errors=True)
+
+
+def _check_connections(
+    ctrl: LoadedFmu,
+    plant: LoadedFmu,
+    p2c: Mapping[str, str],
+    c2p: Mapping[str, str],
+    reference_input: str,
+) -> None:
+    """Refuse a connection whose source is not an output (or a local) or whose target is
+    not an input (:func:`mtn_fmu.cosim.loader.require_causality`), before anything runs."""
+    require_causality(plant, list(p2c), READABLE, "plant output fed back to the controller")
+    require_causality(ctrl, list(p2c.values()), WRITABLE, "controller input fed by the plant")
+    require_causality(ctrl, [reference_input], WRITABLE, "controller input of the reference")
+    require_causality(ctrl, list(c2p), READABLE, "controller output driving the plant")
+    require_causality(plant, list(c2p.values()), WRITABLE, "plant input driven by the controller")
+    _connected_once(ctrl, [(f"plant output {s!r}", t) for s, t in p2c.items()], reference_input)
+    _connected_once(plant, [(f"controller output {s!r}", t) for s, t in c2p.items()], None)
+
+
+def _connected_once(
+    fmu: LoadedFmu, sources: Sequence[tuple[str, str]], reference_input: str | None
+) -> None:
+    """Refuse an input of ``fmu`` written twice in a step (the second value would win
+    without a word): two sources for one input, or a fed-back output into the reference's."""
+    seen: dict[str, str] = {} if reference_input is None else {reference_input: "the reference"}
+    for source, target in sources:
+        if target in seen:
+            raise FmuLoadError(
+                f"{fmu.path.name}: input {target!r} is connected twice, to {seen[target]} "
+                f"and to {source}; connect each input once"
+            )
+        seen[target] = source
 
 
 #: The values of ``cosimulate``'s ``loop``.

@@ -3,12 +3,12 @@
 
 from __future__ import annotations
 
-import difflib
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from mtn_fmu.errors import did_you_mean
 from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.reference import SineReference, StepReference, TableReference
 
@@ -60,8 +60,7 @@ class _Table:
             allowed = tuple(allowed)
             for key in self.data:
                 if key not in allowed:
-                    close = difflib.get_close_matches(key, allowed, n=1)
-                    hint = f" (did you mean {close[0]!r}?)" if close else ""
+                    hint = did_you_mean(key, allowed)
                     raise ScenarioError(
                         _key(where, key), f"unknown key{hint}; known keys: {', '.join(allowed)}"
                     )
