@@ -22,6 +22,7 @@ Exit codes: 0 success; 1 the run failed (an FMU refused a step, validation found
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -297,6 +298,41 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: A negative number as argparse does not recognise one (it knows ``-1`` and ``-.5``, not
+#: ``-1e-4``, ``-inf`` or ``-nan``), so that it takes the number for an option.
+_NEGATIVE_NUMBER = re.compile(r"-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|-(inf|infinity|nan)", re.I)
+
+
+def _attach_negative_numbers(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``argv`` with ``--option -1e-4`` as ``--option=-1e-4`` for each option of the chosen
+    subcommand that takes one value: argparse would take ``-1e-4`` for an option and say
+    "expected one argument"; joined, the option's own check refuses the value by name."""
+    takes_value: dict[str, bool] = {}
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            chosen = next((a for a in argv if a in action.choices), None)
+            actions = action.choices[chosen]._actions if chosen is not None else []
+        else:
+            actions = [action]
+        for a in actions:
+            for option in a.option_strings:
+                takes_value[option] = a.nargs is None
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        token = argv[i]
+        if token == "--":
+            return out + argv[i:]
+        following = argv[i + 1] if i + 1 < len(argv) else ""
+        if takes_value.get(token) and _NEGATIVE_NUMBER.fullmatch(following):
+            out.append(f"{token}={following}")
+            i += 2
+        else:
+            out.append(token)
+            i += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``mtn-fmu`` with ``argv`` (default: the process's arguments); return the exit code.
 
@@ -305,7 +341,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     exit 1 with its message. Anything else is a bug and propagates with its traceback.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(_attach_negative_numbers(parser, argv))
     try:
         return args.func(args)
     except (InputError, FileNotFoundError) as exc:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import re
 import sys
 import tempfile
@@ -29,6 +30,7 @@ from mtn_fmu.commissioning import (
     write_tuned_parameters,
 )
 from mtn_fmu.cosim import CosimulationError, cosimulate
+from mtn_fmu.cosim.loader import hydraulic_design_warning
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp
 from mtn_fmu.errors import InputError
@@ -204,6 +206,10 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             step_size = float(ctrl_params["sample_time"])  # one sample per communication step
     ctrl_params.update(_parse_assignments(args.set_controller))
     plant_params = _parse_assignments(args.set_plant)
+    _check_times(args.stop_time, args.step_size)
+    warning = hydraulic_design_warning(controller, plant, ctrl_params)
+    if warning:
+        print(f"mtn-fmu cosim: {warning}", file=sys.stderr)
     try:
         result = cosimulate(
             controller,
@@ -250,6 +256,14 @@ def cmd_cosim(args: argparse.Namespace) -> int:
         )
         print(f"ssp: {path}")
     return EXIT_OK
+
+
+def _check_times(stop_time: float, step_size: float | None) -> None:
+    """Refuse a ``--stop-time`` or ``--step-size`` that is not a finite number > 0, by its
+    option's name."""
+    for option, value in (("--stop-time", stop_time), ("--step-size", step_size)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{option} must be a finite number > 0, got {value:g}")
 
 
 def cmd_validate(args: argparse.Namespace) -> int:

@@ -504,8 +504,8 @@ def hydraulic_design_warning(
             if value != default:
                 return None
     return (
-        f"warning: {Path(controller).name} carries the package defaults, the design for "
-        f"the hydraulic servo (HydraulicServo), and the plant {Path(plant).name} is "
-        f"{identifier}: the results say nothing about a design for it; design one with "
-        f"'mtn-fmu tune --plant {plant} ...' and run with --parameters FILE.toml"
+        f"warning: {Path(controller).name} carries the package defaults, a design for the "
+        f"hydraulic servo, and {Path(plant).name} ({identifier}) is another plant: these "
+        "results say nothing about a design for it; design one with 'mtn-fmu tune --plant "
+        f"{plant} --u-min U --u-max U --output FILE.toml' and run with --parameters FILE.toml"
     )
