@@ -207,9 +207,8 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     ctrl_params.update(_parse_assignments(args.set_controller))
     plant_params = _parse_assignments(args.set_plant)
     _check_times(args.stop_time, args.step_size)
+    # said once the FMUs took the input: after the run, or with its failure
     warning = hydraulic_design_warning(controller, plant, ctrl_params)
-    if warning:
-        print(f"mtn-fmu cosim: {warning}", file=sys.stderr)
     try:
         result = cosimulate(
             controller,
@@ -227,12 +226,16 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     except LoopUnavailableError as exc:
         raise UsageError(str(exc)) from exc
     except CosimulationError as exc:
+        if warning:
+            print(f"mtn-fmu cosim: {warning}", file=sys.stderr)
         print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
         if exc.partial is not None and args.csv:
             Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
             write_csv(args.csv, exc.partial)
             print(f"partial result written to {args.csv}", file=sys.stderr)
         return EXIT_FAILED
+    if warning:
+        print(f"mtn-fmu cosim: {warning}", file=sys.stderr)
     m = result.metrics()
     mape = "undefined (the reference is zero somewhere)" if m.mape != m.mape else f"{m.mape:.4f} %"
     print(f"RMSE {m.rmse:.5f}  MAE {m.mae:.5f}  MAPE {mape}")

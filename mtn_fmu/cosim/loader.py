@@ -39,6 +39,7 @@ __all__ = [
     "FmuLoadError",
     "LoadedFmu",
     "ParameterRefusedError",
+    "check_connections",
     "check_supported",
     "extract_fmu",
     "hydraulic_design_warning",
@@ -393,6 +394,39 @@ def require_causality(
 
 def _article(word: str | None) -> str:
     return "an" if word and word[0] in "aeiou" else "a"
+
+
+def check_connections(
+    ctrl: LoadedFmu,
+    plant: LoadedFmu,
+    p2c: Mapping[str, str],
+    c2p: Mapping[str, str],
+    reference_input: str,
+) -> None:
+    """Refuse a connection whose source is not an output (or a local) or whose target is
+    not an input (:func:`require_causality`), before anything runs."""
+    require_causality(plant, list(p2c), READABLE, "plant output fed back to the controller")
+    require_causality(ctrl, list(p2c.values()), WRITABLE, "controller input fed by the plant")
+    require_causality(ctrl, [reference_input], WRITABLE, "controller input of the reference")
+    require_causality(ctrl, list(c2p), READABLE, "controller output driving the plant")
+    require_causality(plant, list(c2p.values()), WRITABLE, "plant input driven by the controller")
+    _connected_once(ctrl, [(f"plant output {s!r}", t) for s, t in p2c.items()], reference_input)
+    _connected_once(plant, [(f"controller output {s!r}", t) for s, t in c2p.items()], None)
+
+
+def _connected_once(
+    fmu: LoadedFmu, sources: Sequence[tuple[str, str]], reference_input: str | None
+) -> None:
+    """Refuse an input of ``fmu`` written twice in a step (the second value would win
+    without a word): two sources for one input, or a fed-back output into the reference's."""
+    seen: dict[str, str] = {} if reference_input is None else {reference_input: "the reference"}
+    for source, target in sources:
+        if target in seen:
+            raise FmuLoadError(
+                f"{fmu.path.name}: input {target!r} is connected twice, to {seen[target]} "
+                f"and to {source}; connect each input once"
+            )
+        seen[target] = source
 
 
 class ParameterRefusedError(FmuLoadError):

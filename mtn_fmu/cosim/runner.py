@@ -31,14 +31,12 @@ from numpy.typing import NDArray
 
 from controller_fmu.variables import coarse_step_message
 from mtn_fmu.cosim.loader import (
-    READABLE,
-    WRITABLE,
     FmuLoadError,
     LoadedFmu,
+    check_connections,
     check_supported,
     initialize_reporting,
     load_fmu,
-    require_causality,
     require_variables,
 )
 from mtn_fmu.cosim.native_loop import (
@@ -235,7 +233,7 @@ def cosimulate(
         require_variables(ctrl, [*c2p, *record_controller], "controller output")
         require_variables(plant, list(p2c), "plant output")
         require_variables(plant, [*c2p.values(), *record_plant], "plant input or recorded output")
-        _check_connections(ctrl, plant, p2c, c2p, reference_input)
+        check_connections(ctrl, plant, p2c, c2p, reference_input)
         h = step_size if step_size is not None else _default_step(ctrl) or 1e-3
         span = stop_time - start_time
         if not (math.isfinite(h) and h > 0 and math.isfinite(span) and span > 0):
@@ -322,39 +320,6 @@ def cosimulate(
                 pass
             fmu.instance.freeInstance()
             shutil.rmtree(fmu.unzipped, ignore_errors=True)
-
-
-def _check_connections(
-    ctrl: LoadedFmu,
-    plant: LoadedFmu,
-    p2c: Mapping[str, str],
-    c2p: Mapping[str, str],
-    reference_input: str,
-) -> None:
-    """Refuse a connection whose source is not an output (or a local) or whose target is
-    not an input (:func:`mtn_fmu.cosim.loader.require_causality`), before anything runs."""
-    require_causality(plant, list(p2c), READABLE, "plant output fed back to the controller")
-    require_causality(ctrl, list(p2c.values()), WRITABLE, "controller input fed by the plant")
-    require_causality(ctrl, [reference_input], WRITABLE, "controller input of the reference")
-    require_causality(ctrl, list(c2p), READABLE, "controller output driving the plant")
-    require_causality(plant, list(c2p.values()), WRITABLE, "plant input driven by the controller")
-    _connected_once(ctrl, [(f"plant output {s!r}", t) for s, t in p2c.items()], reference_input)
-    _connected_once(plant, [(f"controller output {s!r}", t) for s, t in c2p.items()], None)
-
-
-def _connected_once(
-    fmu: LoadedFmu, sources: Sequence[tuple[str, str]], reference_input: str | None
-) -> None:
-    """Refuse an input of ``fmu`` written twice in a step (the second value would win
-    without a word): two sources for one input, or a fed-back output into the reference's."""
-    seen: dict[str, str] = {} if reference_input is None else {reference_input: "the reference"}
-    for source, target in sources:
-        if target in seen:
-            raise FmuLoadError(
-                f"{fmu.path.name}: input {target!r} is connected twice, to {seen[target]} "
-                f"and to {source}; connect each input once"
-            )
-        seen[target] = source
 
 
 #: The values of ``cosimulate``'s ``loop``.
