@@ -130,6 +130,9 @@ def test_cosimulate_raises_an_input_error_and_the_host_runs_on(native_fmus):
         cosimulate(controller, plant, StepReference(1.0), 0.01, plant_parameters={"k_s": -2.0})
     assert isinstance(exc.value, InputError)
     assert isinstance(exc.value.__cause__, FMICallException) and exc.value.__cause__.status == 3
+    # still FMPy's exception of the refused call, for a caller that catches that
+    assert isinstance(exc.value, FMICallException)
+    assert (exc.value.function, exc.value.status) == ("fmi3ExitInitializationMode", 3)
     assert str(exc.value).endswith("invalid parameters: k_s must be finite and > 0, got -2.0")
     result = cosimulate(controller, plant, StepReference(1.0), 0.01)
     assert len(result.data) == 101 and 0.0 < result["y"][-1] < 1.0

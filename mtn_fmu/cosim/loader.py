@@ -429,9 +429,16 @@ def _connected_once(
         seen[target] = source
 
 
-class ParameterRefusedError(FmuLoadError):
+class ParameterRefusedError(FmuLoadError, FMICallException):
     """An FMU refused the start values it was given (an error status of a setter or of
-    ``exitInitializationMode``); the message carries the FMU's own logged reason."""
+    ``exitInitializationMode``); the message carries the FMU's own logged reason.
+
+    Also FMPy's :class:`~fmpy.fmi1.FMICallException` of the refused call (its ``function``
+    and ``status``), so that a caller catching that still does."""
+
+    def __init__(self, message: str, call: FMICallException) -> None:
+        Exception.__init__(self, message)
+        self.function, self.status = call.function, call.status
 
 
 def initialize_reporting(
@@ -465,7 +472,7 @@ def initialize_reporting(
         said = "; ".join(reasons) or "the FMU logged no reason"
         message = f"{fmu.path.name} ({role}): {str(exc).rstrip('.')}: {said}"
         if values:
-            raise ParameterRefusedError(message) from exc
+            raise ParameterRefusedError(message, exc) from exc
         raise RunError(f"{message} (with its own start values)") from exc
 
 
