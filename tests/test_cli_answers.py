@@ -138,6 +138,27 @@ def test_cosimulate_raises_an_input_error_and_the_host_runs_on(native_fmus):
     assert len(result.data) == 101 and 0.0 < result["y"][-1] < 1.0
 
 
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_fmus_log_reaches_the_message_from_either_loop(native_fmus, capsys, version):
+    """A run that diverges (a nu-loop pole beyond what 0.1 ms samples hold) stops with the
+    FMU's logged reason, the same from the C loop as from the Python one: the FMUs log
+    through FMPy's callbacks whichever loop calls them."""
+    controller, plant = _fmus(native_fmus, version)
+    gains = ("--set-controller", "control.k=1000", "--set-controller", "estimator.w_norm_max=1e3")
+    errors = []
+    for loop in ("native", "python"):
+        assert main(_cosim(controller, plant, *gains, "--loop", loop)) == 1
+        captured = capsys.readouterr()
+        assert captured.out == ""
+        errors.append(captured.err)
+    assert errors[0] == errors[1]
+    assert errors[0].startswith(
+        f"mtn-fmu cosim: co-simulation stopped at t = 0.0031 s: controller fmi{version}DoStep "
+        "failed with status 2 (discard) ([DISCARD] controller: step at t=0.0031"
+    )
+    assert "refused: controller diverged at t=0.0031 s: u=" in errors[0]
+
+
 def test_a_refusal_without_the_callers_values_is_a_run_error(native_fmus):
     """An FMU that refuses with none of the caller's values set (here: initialised twice)
     is not the caller's input: :class:`RunError`, with the FMU's reason."""
@@ -292,6 +313,15 @@ def test_a_negative_value_in_exponent_notation_is_taken(native_fmus, tmp_path, c
     assert captured.err == "" and captured.out.startswith("RMSE ")
     data = np.genfromtxt(csv, delimiter=",", names=True)
     assert np.all(data["y_ref"] == -0.5) and data["y"][-1] < -0.1
+
+
+def test_every_subcommand_takes_a_negative_value_in_exponent_notation(tmp_path, capsys):
+    """``tune --u-min -1e1`` gets past the parser to the plant's check (argparse alone: exit
+    2, "expected one argument")."""
+    missing = tmp_path / "missing.fmu"
+    args = ["tune", "--plant", str(missing), "--u-min", "-1e1", "--u-max", "1e1"]
+    assert main([*args, "--output", str(tmp_path / "t.toml")]) == 2
+    assert capsys.readouterr().err == f"mtn-fmu tune: FMU not found: {missing}\n"
 
 
 def _warning(controller: Path, plant: Path) -> str:
