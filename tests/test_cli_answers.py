@@ -347,12 +347,15 @@ def test_the_hydraulic_defaults_on_another_plant_are_a_warning(
 
 
 def test_no_warning_for_a_changed_design_or_a_hydraulic_plant(
-    native_fmus, motor_link, c_plant_fmu, capsys
+    native_fmus, motor_link, c_plant_fmu, tmp_path, capsys
 ):
     controller, plant = _fmus(native_fmus, 2)
     connected = ("--feedback", "angle->y", "--drive", "u->voltage")
+    tuned = tmp_path / "tuned.toml"  # as mtn-fmu tune writes one, with one value
+    tuned.write_text('[parameters]\n"control.k" = 3.0\n', "utf-8")
     runs = [
         _cosim(controller, motor_link, *connected, "--set-controller", "control.k=3"),
+        _cosim(controller, motor_link, *connected, "--parameters", str(tuned)),
         _cosim(controller, plant),  # HydraulicServo
         _cosim(controller, plant, "--set-plant", "m=50"),  # another mass: still its design
         # the C twin of the tests: another model identifier, the hydraulic constants
