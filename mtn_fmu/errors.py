@@ -22,6 +22,7 @@ __all__ = [
     "MTNError",
     "NonFiniteInputError",
     "RunError",
+    "closest_name",
     "did_you_mean",
 ]
 
@@ -46,8 +47,15 @@ class ControllerDivergedError(RunError):
     """The controller's internal state left its bounds; it must be reset or restored."""
 
 
-def did_you_mean(name: str, known: Iterable[str]) -> str:
-    """The hint for an unknown ``name``: `` (did you mean 'x'?)`` naming the closest of
-    ``known`` (:func:`difflib.get_close_matches`), or ``""`` when none is close."""
-    close = difflib.get_close_matches(name, list(known), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+def closest_name(name: str, choices: Iterable[str]) -> str | None:
+    """The one of ``choices`` closest to a misspelt ``name`` (:func:`difflib.get_close_matches`,
+    its default cutoff), or ``None`` when none is close."""
+    close = difflib.get_close_matches(name, list(choices), n=1)
+    return close[0] if close else None
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest of ``choices`` to ``name``, else ``""``:
+    the hint every "unknown name" message carries."""
+    close = closest_name(name, choices)
+    return f" (did you mean {close!r}?)" if close else ""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import re
 import sys
 import tempfile
@@ -33,7 +34,7 @@ from mtn_fmu.commissioning import (
     write_tuned_parameters,
 )
 from mtn_fmu.cosim import CosimulationError, cosimulate
-from mtn_fmu.cosim.loader import FmuLoadError, read_description
+from mtn_fmu.cosim.loader import FmuLoadError, hydraulic_design_warning, read_description
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp
 from mtn_fmu.errors import InputError
@@ -213,6 +214,9 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             step_size = float(ctrl_params["sample_time"])  # one sample per communication step
     ctrl_params.update(_parse_assignments(args.set_controller))
     plant_params = _parse_assignments(args.set_plant)
+    _check_times(args.stop_time, args.step_size)
+    # said once the FMUs took the input: after the run, or with its failure
+    warning = hydraulic_design_warning(controller, plant, ctrl_params)
     try:
         result = cosimulate(
             controller,
@@ -230,12 +234,16 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     except LoopUnavailableError as exc:
         raise UsageError(str(exc)) from exc
     except CosimulationError as exc:
+        if warning:
+            print(f"mtn-fmu cosim: {warning}", file=sys.stderr)
         print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
         if exc.partial is not None and args.csv:
             Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
             write_csv(args.csv, exc.partial)
             print(f"partial result written to {args.csv}", file=sys.stderr)
         return EXIT_FAILED
+    if warning:
+        print(f"mtn-fmu cosim: {warning}", file=sys.stderr)
     m = result.metrics()
     mape = "undefined (the reference is zero somewhere)" if m.mape != m.mape else f"{m.mape:.4f} %"
     print(f"RMSE {m.rmse:.5f}  MAE {m.mae:.5f}  MAPE {mape}")
@@ -259,6 +267,14 @@ def cmd_cosim(args: argparse.Namespace) -> int:
         )
         print(f"ssp: {path}")
     return EXIT_OK
+
+
+def _check_times(stop_time: float, step_size: float | None) -> None:
+    """Refuse a ``--stop-time`` or ``--step-size`` that is not a finite number > 0, by its
+    option's name."""
+    for option, value in (("--stop-time", stop_time), ("--step-size", step_size)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{option} must be a finite number > 0, got {value:g}")
 
 
 def cmd_validate(args: argparse.Namespace) -> int:

@@ -33,7 +33,9 @@ from controller_fmu.variables import coarse_step_message
 from mtn_fmu.cosim.loader import (
     FmuLoadError,
     LoadedFmu,
-    initialize,
+    check_connections,
+    check_supported,
+    initialize_reporting,
     load_fmu,
     require_variables,
 )
@@ -202,7 +204,10 @@ def cosimulate(
     Raises
     ------
     FmuLoadError
-        A file is missing or not a usable FMU, or a named variable does not exist.
+        A file is missing or not a usable FMU (or has array variables), a named variable
+        does not exist, or a connection's source is not an output or its target not an
+        input; :class:`~mtn_fmu.cosim.loader.ParameterRefusedError`, an FMU refused the
+        parameter values at initialisation (the message carries its logged reason).
     CosimulationError
         An FMU returned an error or discard status; the FMU log and the partial result
         are attached.
@@ -222,10 +227,13 @@ def cosimulate(
         shutil.rmtree(ctrl.unzipped, ignore_errors=True)
         raise
     try:
+        check_supported(ctrl)
+        check_supported(plant)
         require_variables(ctrl, [*p2c.values(), reference_input], "controller input")
         require_variables(ctrl, [*c2p, *record_controller], "controller output")
         require_variables(plant, list(p2c), "plant output")
         require_variables(plant, [*c2p.values(), *record_plant], "plant input or recorded output")
+        check_connections(ctrl, plant, p2c, c2p, reference_input)
         h = step_size if step_size is not None else _default_step(ctrl) or 1e-3
         span = stop_time - start_time
         if not (math.isfinite(h) and h > 0 and math.isfinite(span) and span > 0):
@@ -238,8 +246,11 @@ def cosimulate(
             raise InputError(f"drive_scale must be a finite number other than 0, got {drive_scale}")
 
         native = _choose_loop(loop, ctrl, plant)
-        for fmu, values in ((ctrl, controller_parameters), (plant, plant_parameters)):
-            initialize(fmu, values, start_time, stop_time)
+        for fmu, values, role in (
+            (ctrl, controller_parameters, "controller"),
+            (plant, plant_parameters, "plant"),
+        ):
+            initialize_reporting(fmu, values, start_time, stop_time, log, role)
 
         plant_out = list(dict.fromkeys([*p2c, *record_plant]))
         ctrl_in = [*p2c.values(), reference_input]
