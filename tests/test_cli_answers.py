@@ -27,11 +27,8 @@ from fmpy.fmi1 import FMICallException
 from mtn_fmu import StepReference
 from mtn_fmu.cli import main
 from mtn_fmu.cosim import cosimulate
-from mtn_fmu.cosim.loader import (
-    ParameterRefusedError,
-    initialize_reporting,
-    load_fmu,
-)
+from mtn_fmu.cosim.checks import ParameterRefusedError, initialize_reporting
+from mtn_fmu.cosim.loader import load_fmu
 from mtn_fmu.errors import InputError, RunError, did_you_mean
 
 STOP = "0.05"

@@ -23,16 +23,16 @@ from pathlib import Path
 import pytest
 
 from mtn_fmu.cli import main
-from mtn_fmu.cosim.loader import (
+from mtn_fmu.cosim.archive import (
     DEFAULT_MAX_UNPACKED,
     MAX_UNPACKED_VARIABLE,
     FmuLoadError,
     check_archive,
     extract_archive,
-    extract_fmu,
     max_unpacked,
     read_description,
 )
+from mtn_fmu.cosim.loader import extract_fmu
 from mtn_fmu.errors import InputError
 from mtn_fmu.outputs import OutputError
 from mtn_fmu.parameter_file import check_parameter_types, read_parameter_file
@@ -189,7 +189,7 @@ def test_a_harmless_dotdot_inside_the_archive_is_accepted(c_plant_fmu, tmp_path,
 def test_a_bomb_is_refused_before_anything_is_written(
     c_plant_fmu, tmp_path, tmpdir_watch, monkeypatch
 ):
-    import mtn_fmu.cosim.loader as loader
+    import mtn_fmu.cosim.archive as loader
 
     path = _bomb(c_plant_fmu, tmp_path / "bomb.fmu", 64 * MiB)
     assert path.stat().st_size < MiB  # 64 MiB of zeros in a small file
@@ -247,7 +247,7 @@ def test_too_little_free_space_is_refused_before_writing(c_plant_fmu, tmpdir_wat
         usage = real(path)
         return type(usage)(usage.total, usage.total - 1000, 1000)
 
-    monkeypatch.setattr("mtn_fmu.cosim.loader.shutil.disk_usage", small)
+    monkeypatch.setattr("mtn_fmu.cosim.archive.shutil.disk_usage", small)
     with pytest.raises(OutputError, match=r"has 1000 bytes \(0.0 MiB\) free \(set TMPDIR"):
         extract_fmu(c_plant_fmu)
     assert list(tmpdir_watch.iterdir()) == []
@@ -344,7 +344,7 @@ def test_the_cli_refuses_a_bomb_and_runs_the_real_plant(
 def test_cosim_says_did_you_mean_for_an_unknown_variable(c_plant_fmu, built_fmus, capsys):
     assert _cosim(built_fmus[0], c_plant_fmu, "--set-controller", "control.kk=1") == 2
     err = capsys.readouterr().err
-    assert "no variable 'control.kk' (parameter override) (did you mean 'control.k'?)" in err
+    assert "no variable 'control.kk' (parameter override; did you mean 'control.k'?)" in err
 
 
 # --------------------------------------------------------------------------------------

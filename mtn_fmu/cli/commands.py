@@ -34,7 +34,8 @@ from mtn_fmu.commissioning import (
     write_tuned_parameters,
 )
 from mtn_fmu.cosim import CosimulationError, cosimulate
-from mtn_fmu.cosim.loader import FmuLoadError, hydraulic_design_warning, read_description
+from mtn_fmu.cosim.checks import hydraulic_design_warning
+from mtn_fmu.cosim.loader import FmuLoadError, read_description
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp
 from mtn_fmu.errors import InputError

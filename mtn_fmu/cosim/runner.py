@@ -30,12 +30,10 @@ from fmpy.util import write_csv
 from numpy.typing import NDArray
 
 from controller_fmu.variables import coarse_step_message
+from mtn_fmu.cosim.checks import check_connections, check_supported, initialize_reporting
 from mtn_fmu.cosim.loader import (
     FmuLoadError,
     LoadedFmu,
-    check_connections,
-    check_supported,
-    initialize_reporting,
     load_fmu,
     require_variables,
 )
@@ -206,7 +204,7 @@ def cosimulate(
     FmuLoadError
         A file is missing or not a usable FMU (or has array variables), a named variable
         does not exist, or a connection's source is not an output or its target not an
-        input; :class:`~mtn_fmu.cosim.loader.ParameterRefusedError`, an FMU refused the
+        input; :class:`~mtn_fmu.cosim.checks.ParameterRefusedError`, an FMU refused the
         parameter values at initialisation (the message carries its logged reason).
     CosimulationError
         An FMU returned an error or discard status; the FMU log and the partial result
