@@ -10,6 +10,7 @@ from pathlib import Path
 
 from controller_fmu.export import FmuSpec, format_start, package_fmu
 from controller_fmu.variables import controller_spec
+from mtn_fmu.outputs import markdown_cell
 from mtn_fmu.parameters import ControllerStructure, MTNParameters
 
 __all__ = ["build_controller_fmu", "variable_table_markdown"]
@@ -39,8 +40,6 @@ def variable_table_markdown(spec: FmuSpec) -> str:
                 f"{number} `{item}`" for item, number in v.item_values()
             )
             start += f" ({format_start(v)})"
-        rows.append(
-            f"| `{v.name}` | {v.causality} | {v.variability} | {kind} | {start} | {v.unit} "
-            f"| {v.description} |"
-        )
+        cells = (f"`{v.name}`", v.causality, v.variability, kind, start, v.unit, v.description)
+        rows.append("| " + " | ".join(markdown_cell(c) for c in cells) + " |")
     return "\n".join(rows)

@@ -46,10 +46,13 @@ def build_all(
     output_dir: str | Path = "dist",
     structure: ControllerStructure | None = None,
     params: MTNParameters | None = None,
+    *,
+    plants: bool = True,
 ) -> list[Path]:
     """The Python FMUs, in ``output_dir``: the controller (for ``structure``, with the start
-    values ``params``) and the plant."""
-    return [build_controller_fmu(output_dir, structure, params), build_plant_fmu(output_dir)]
+    values ``params``) and, with ``plants``, the plant."""
+    paths = [build_controller_fmu(output_dir, structure, params)]
+    return [*paths, build_plant_fmu(output_dir)] if plants else paths
 
 
 def variable_docs() -> str:
@@ -79,6 +82,8 @@ def build_native_fmus(
     platforms: Sequence[Platform] | None = None,
     sanitize: bool = False,
     params: MTNParameters | None = None,
+    *,
+    plants: bool = True,
 ) -> list[Path]:
     """Build the native controller (for ``structure``) and plant FMUs, per FMI version.
 
@@ -97,6 +102,8 @@ def build_native_fmus(
         Sanitised binaries (see :func:`~controller_fmu.native.build.build_native_fmu`), for tests.
     params : MTNParameters, optional
         The controller parameters' start values (default: the package defaults).
+    plants : bool
+        Also the plant FMUs (False: the controller's only).
 
     Returns
     -------
@@ -105,7 +112,7 @@ def build_native_fmus(
         ``[MTNController-native-fmi2.fmu, HydraulicServo-native-fmi2.fmu,
         MTNController-native-fmi3.fmu, HydraulicServo-native-fmi3.fmu]``.
     """
-    models = (controller_model(structure, params), native_plant_model())
+    models = (controller_model(structure, params),) + ((native_plant_model(),) if plants else ())
     targets = list(platforms) if platforms is not None else select_platforms()[0]
     return [
         build_native_fmu(model, output_dir, version, platforms=targets, sanitize=sanitize)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
@@ -76,15 +76,40 @@ class SignalResult:
         """RMSE, MAE, MAPE of the output against the raw reference at every point."""
         return tracking_metrics(self.data[self.output_column], self.data[self.reference_column])
 
-    def figure(self, columns: Sequence[str] | None = None) -> Figure:
-        """One panel per signal, the whole run beside its first 2 %
-        (:func:`mtn_fmu.plotting.signals_figure`); matplotlib's global backend and pyplot's
-        state are left alone, so a notebook keeps its own."""
-        return signals_figure(self.data, self.output_column, self.reference_column, columns)
+    def figure(
+        self,
+        columns: Sequence[str] | None = None,
+        *,
+        title: str | None = None,
+        units: Mapping[str, str] | None = None,
+        limits: Mapping[str, tuple[float | None, float | None]] | None = None,
+    ) -> Figure:
+        """The run at a glance (:func:`mtn_fmu.plotting.signals_figure`): the output
+        against its reference, the error, ``u`` and the other signals, the whole run
+        beside its transient; titled with ``title`` (what ran) and the metrics, axes in
+        ``units``, ``limits`` drawn. matplotlib's global backend and pyplot's state are
+        left alone, so a notebook keeps its own."""
+        return signals_figure(
+            self.data,
+            self.output_column,
+            self.reference_column,
+            columns,
+            title=title,
+            units=units,
+            limits=limits,
+        )
 
-    def plot(self, path: str | Path, columns: Sequence[str] | None = None) -> Path:
+    def plot(
+        self,
+        path: str | Path,
+        columns: Sequence[str] | None = None,
+        *,
+        title: str | None = None,
+        units: Mapping[str, str] | None = None,
+        limits: Mapping[str, tuple[float | None, float | None]] | None = None,
+    ) -> Path:
         """Save :meth:`figure` as an image at ``path`` (its suffix picks the format)."""
-        return save(self.figure(columns), path)
+        return save(self.figure(columns, title=title, units=units, limits=limits), path)
 
 
 @dataclass(frozen=True)

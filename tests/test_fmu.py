@@ -439,6 +439,7 @@ def test_a_parameters_file_names_an_enumerations_item(tmp_path):
         toml.write_text(f'[parameters]\n"differentiator.kind" = {text}\n')
         out = tmp_path / label
         args = ["build", "--no-native", "--output-dir", str(out), "--parameters", str(toml)]
+        args.append("--plants")  # with --parameters the plant FMUs only when asked for
         assert main(args) == 0
         controller, plant = out / "MTNController.fmu", out / "HydraulicServo.fmu"
         md = read_model_description(str(controller))

@@ -105,6 +105,13 @@ def build_parser() -> argparse.ArgumentParser:
         "the FMUs run tuned with no parameters set",
     )
     b.add_argument(
+        "--plants",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="also build the hydraulic plant FMUs (default: yes, but not with --parameters, "
+        "which tunes the controller only)",
+    )
+    b.add_argument(
         "--example-plants",
         action="store_true",
         help="also build the example plant FMUs in C (plant_models/c; needs a C compiler)",

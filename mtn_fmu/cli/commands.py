@@ -29,9 +29,11 @@ from mtn_fmu.commissioning import (
     write_tuned_parameters,
 )
 from mtn_fmu.cosim import CosimulationError, cosimulate
+from mtn_fmu.cosim.labels import control_limits, run_title, signal_units
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp
 from mtn_fmu.errors import InputError
+from mtn_fmu.outputs import atomic_write_text
 from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.parameters import ControllerStructure
 from mtn_fmu.presets import preset
@@ -88,14 +90,22 @@ def cmd_build(args: argparse.Namespace) -> int:
         except RuntimeError as exc:
             print(f"mtn-fmu build: native FMUs: {exc}", file=sys.stderr)
             return EXIT_FAILED
-    for path in build_all(args.output_dir, structure, params):
+    # a parameters file tunes the controller: the plant FMUs are the same as without it,
+    # so they are written only when asked for (--plants)
+    plants = args.plants if args.plants is not None else args.parameters is None
+    for path in build_all(args.output_dir, structure, params, plants=plants):
         print(path)
     if native:
         for line in platform_report(platforms, skipped):
             print(f"mtn-fmu build: {line}", file=sys.stderr)
         try:
             paths = build_native_fmus(
-                args.output_dir, structure, tuple(args.fmi_version), platforms, params=params
+                args.output_dir,
+                structure,
+                tuple(args.fmi_version),
+                platforms,
+                params=params,
+                plants=plants,
             )
         except (OSError, RuntimeError) as exc:  # a compilation failed
             print(f"mtn-fmu build: native FMUs: {exc}", file=sys.stderr)
@@ -227,13 +237,22 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             write_csv(args.csv, exc.partial)
             print(f"partial result written to {args.csv}", file=sys.stderr)
         return EXIT_FAILED
+    print(f"controller: {controller}")
+    print(f"plant: {plant}")
+    print(f"loop: {result.loop} ({_LOOP_WHERE[result.loop]})")
     m = result.metrics()
     mape = "undefined (the reference is zero somewhere)" if m.mape != m.mape else f"{m.mape:.4f} %"
     print(f"RMSE {m.rmse:.5f}  MAE {m.mae:.5f}  MAPE {mape}")
     if args.csv:
         print(f"result: {result.write_csv(args.csv)}")
     if args.plot:
-        print(f"plot: {result.plot(args.plot)}")
+        scenario = _reference_text(reference)
+        title = run_title(
+            controller, plant, result.loop, scenario, result.step_size, args.stop_time
+        )
+        units = signal_units(controller, plant, p2c, c2p)
+        limits = {name: control_limits(controller, ctrl_params) for name in c2p}
+        print(f"plot: {result.plot(args.plot, title=title, units=units, limits=limits)}")
     if args.ssp:
         constant = args.reference == "step" and args.step_time == 0.0
         path = write_ssp(
@@ -250,6 +269,21 @@ def cmd_cosim(args: argparse.Namespace) -> int:
         )
         print(f"ssp: {path}")
     return EXIT_OK
+
+
+#: Where ``cosimulate``'s loop ran, as ``mtn-fmu cosim`` prints it.
+_LOOP_WHERE = {"native": "in C, over the FMUs' own binaries", "python": "in Python, through FMPy"}
+
+
+def _reference_text(reference: Reference) -> str:
+    """The reference in words, for a figure's title."""
+    if isinstance(reference, StepReference):
+        return f"step {reference.initial:g} -> {reference.final:g} at {reference.time:g} s"
+    if isinstance(reference, SineReference):
+        return f"sine {reference.offset:g} + {reference.amplitude:g} sin({reference.omega:g} t)"
+    if isinstance(reference, TableReference):
+        return f"table reference ({len(reference.times)} points)"
+    return type(reference).__name__
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -275,7 +309,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_docs(args: argparse.Namespace) -> int:
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(variable_docs(), "utf-8")
+    atomic_write_text(args.output, variable_docs())
     print(args.output)
     return EXIT_OK
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from mtn_fmu.outputs import markdown_cell
 from mtn_fmu.plotting import subplots
 from mtn_fmu.studies.margins_records import (
     GROUPS,
@@ -125,20 +126,27 @@ def _summary(
 
             diverged = len(group_rows) - len(ok)
             passed = sum(r.passed for r in group_rows)
-            lines.append(
-                f"| {scenario} | {label} | {len(group_rows)} | {diverged} | "
-                f"{_fmt(worst('RMSE'))} | {_fmt(worst('RMSE') / base_rmse)} | "
-                f"{_fmt(worst('final_error'))} | {_fmt(worst('mean_error'))} | "
-                f"{_fmt(worst('u_ripple'))} | {_fmt(worst('u_peak'))} | "
-                f"{'yes' if passed == len(group_rows) else f'no ({len(group_rows) - passed})'} |"
+            cells = (
+                scenario,
+                label,
+                len(group_rows),
+                diverged,
+                _fmt(worst("RMSE")),
+                _fmt(worst("RMSE") / base_rmse),
+                _fmt(worst("final_error")),
+                _fmt(worst("mean_error")),
+                _fmt(worst("u_ripple")),
+                _fmt(worst("u_peak")),
+                "yes" if passed == len(group_rows) else f"no ({len(group_rows) - passed})",
             )
+            lines.append(_table_row(cells))
     failing = [r for r in rows if not r.passed]
     lines += ["", f"{len(rows)} runs, {len(failing)} missing a target.", ""]
     if failing:
         lines += ["| scenario | group | case | what |", "|---|---|---|---|"]
         for r in failing:
             lines.append(
-                f"| {r.scenario} | {r.case.group} | {r.case.label} | {'; '.join(r.failures)} |"
+                _table_row((r.scenario, r.case.group, r.case.label, "; ".join(r.failures)))
             )
         lines.append("")
     t = targets
@@ -152,6 +160,11 @@ def _summary(
         "Mean error and u ripple over the second half of each run."
     )
     return "\n".join(lines) + "\n"
+
+
+def _table_row(cells: Sequence[object]) -> str:
+    """One row of a Markdown table, each cell escaped (a ``|u| <= 0.5`` case keeps its row)."""
+    return "| " + " | ".join(markdown_cell(c) for c in cells) + " |"
 
 
 def _groups(rows: Sequence[MarginRow], scenario: str) -> list[tuple[str, list[MarginRow]]]:

@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 
 from mtn_fmu.cosim import CosimulationError, FmuLoadError
 from mtn_fmu.errors import InputError
+from mtn_fmu.outputs import markdown_cell
 from mtn_fmu.plotting import subplots
 from mtn_fmu.studies.scenario import (
     FmuBuilder,
@@ -192,9 +193,8 @@ class RegressionReport:
             m = dict(o.metrics)
             cells = [_fmt(m.get(k)) for k in ("RMSE", "MAE", "MAPE", "final_error")]
             result = {PASSED: "passed", FAILED: "**FAILED**", ERROR: "**ERROR**"}[o.status]
-            lines.append(
-                f"| `{o.name}` | {result} | {o.duration:.2f} | " + " | ".join(cells) + " |"
-            )
+            row = [f"`{o.name}`", result, f"{o.duration:.2f}", *cells]
+            lines.append("| " + " | ".join(markdown_cell(c) for c in row) + " |")
         for o in self.outcomes:
             lines += ["", f"## `{o.name}`: {o.status}", "", f"File: `{o.path}`", ""]
             lines += [f"- {line}" for line in o.details()]

@@ -38,6 +38,7 @@ import numpy as np
 from fmpy import read_model_description
 from tqdm import tqdm
 
+from mtn_fmu.outputs import markdown_cell
 from mtn_fmu.plotting import subplots
 from mtn_fmu.studies.runs import (
     FAILED,
@@ -347,16 +348,13 @@ def _summary(
     ]
     for m in METRICS:
         lines.append(f"| {m} " + _stats([r[m] for r in ok]))
-    lines += ["", "## Worst runs", "", "| run | status | " + " | ".join(names) + " | RMSE | note |"]
+    header = ["run", "status", *names, "RMSE", "note"]
+    lines += ["", "## Worst runs", "", "| " + " | ".join(markdown_cell(h) for h in header) + " |"]
     lines.append("|---" * (len(names) + 4) + "|")
     for r in _worst(rows, 10):
-        cells = [_short(r[n]) for n in names]
-        note = (r["message"] or r["thresholds"]).replace("|", "\\|")[:160]
-        lines.append(
-            f"| {r['run']} | {r['status']} | "
-            + " | ".join(cells)
-            + f" | {_short(r['RMSE'])} | {note} |"
-        )
+        note = str(r["message"] or r["thresholds"])[:160]
+        cells = [r["run"], r["status"], *(_short(r[n]) for n in names), _short(r["RMSE"]), note]
+        lines.append("| " + " | ".join(markdown_cell(c) for c in cells) + " |")
     if plots:
         lines += ["", "## Plots", ""] + [f"![{p.stem}]({p.name})" for p in plots]
     return "\n".join(lines) + "\n"
