@@ -106,18 +106,16 @@ def case_colours(names: Iterable[str]) -> dict[str, str]:
 def plain_log_ticks(ax: Axes, axis: str = "y") -> None:
     """Tick labels of a log axis as plain numbers (``0.001``, ``1.5``, ``20``), not
     ``1.6x10^0``: matplotlib's :class:`~matplotlib.ticker.FuncFormatter` on the major and
-    minor ticks (the minor labelled only when the axis spans less than a decade)."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    major ticks; an axis within a decade gets evenly spaced ones (1, 1.2, 1.4, ...)."""
+    from matplotlib.ticker import FuncFormatter, MaxNLocator, NullFormatter
 
     target = ax.yaxis if axis == "y" else ax.xaxis
     low, high = ax.get_ylim() if axis == "y" else ax.get_xlim()
     plain = FuncFormatter(lambda x, _: f"{x:.3g}" if x > 0 else "")
+    if low > 0 and high > 0 and high / low < 10:  # within a decade: evenly spaced ticks
+        target.set_major_locator(MaxNLocator(nbins=6))
     target.set_major_formatter(plain)
-    if low > 0 and high > 0 and high / low < 10:
-        target.set_minor_locator(LogLocator(subs=(1.0, 2.0, 3.0, 5.0)))
-        target.set_minor_formatter(plain)
-    else:
-        target.set_minor_formatter(NullFormatter())
+    target.set_minor_formatter(NullFormatter())
 
 
 def settling_time(

@@ -4,6 +4,7 @@ figure (:mod:`mtn_fmu.plotting`, no global backend), and the parameters file
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -27,10 +28,12 @@ from mtn_fmu.commissioning.identification import (
 from mtn_fmu.commissioning.request import (
     TuneRequest,
 )
+from mtn_fmu.cosim.labels import declared_units
 from mtn_fmu.parameter_file import toml_value, write_parameter_file
-from mtn_fmu.plotting import save, subplots
+from mtn_fmu.plotting import axis_label, case_colours, save, subplots
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 __all__ = [
@@ -61,36 +64,61 @@ class TuneResult:
 
     def figure(self) -> Figure:
         """The doublet experiment with the identified model's response, the check's outputs
-        against their references, and its inputs (no global backend: :mod:`mtn_fmu.plotting`)."""
+        against their references, and its inputs (no global backend: :mod:`mtn_fmu.plotting`).
+
+        One colour per run of the check in every panel; each run's target drawn as a band
+        about its reference over the part judged, and its verdict marked at its end (a
+        filled circle: met, a cross: missed; the legend says which); the units the plant
+        FMU declares; the noise run's ``u`` underneath the others."""
         f, req = self.findings, self.request
-        fig, axes = subplots(4, 1, figsize=(9, 11))
+        units = declared_units(req.plant_fmu)
+        y_unit, u_unit = units.get(req.output, ""), units.get(req.input, "")
+        fig, axes = subplots(4, 1, figsize=(10, 12.5))
         t = f.sample_time * np.arange(len(f.response))
         ax = axes[0]
-        ax.plot(t, f.response, lw=1, label="measured")
-        ax.plot(t, f.model_response, "--", lw=1, label=f"model, n = {f.order}")
-        ax.set_title(f"{req.plant_fmu.name}: response to a doublet of {f.doublet[0]:.3g}")
+        ax.plot(t, f.response, lw=1, color="0.2", label="measured")
+        ax.plot(t, f.model_response, "--", lw=1, color="tab:red", label=f"model, n = {f.order}")
+        ax.set_title(f"identification: response to a doublet of {f.doublet[0]:.3g}", fontsize=9)
         ax.set_xlabel("time [s]")
-        ax.set_ylabel(f"change of {req.output}")
+        ax.set_ylabel(axis_label(f"change of {req.output}", unit=y_unit))
         ax.legend(loc="best", fontsize=8)
+        colours = case_colours(c.name for c in self.checks)
         for c in self.checks:
             if c.trace is None or not len(c.trace):
                 continue
-            data = c.trace
-            ax = axes[2] if c.name == "sine" else axes[1]
-            ax.plot(data["time"], data[req.output], lw=1, label=c.name)
-            if c.name in ("step", "sine"):
-                ax.plot(data["time"], data["y_ref"], "k--", lw=0.8, label="y_ref")
-            axes[3].plot(data["time"], data["u"], lw=0.8, label=c.name)
-        axes[1].set_title(f"check at {self.design.bandwidth:.4g} rad/s: the step runs")
-        axes[2].set_title("the sine")
+            _draw_check_run(axes, c, colours[c.name], req, self.design.y_step)
+        axes[1].set_title(
+            f"check at {self.design.bandwidth:.4g} rad/s: the step runs (target: error <= "
+            f"{STEP_TARGET:.0%} of the step over the last 10 %)",
+            fontsize=9,
+        )
+        axes[2].set_title(
+            f"the sine (target: error <= {SINE_TARGET:.0%} of its amplitude over its last period)",
+            fontsize=9,
+        )
         for ax in axes[1:3]:
-            ax.set_ylabel(req.output)
-            ax.legend(loc="best", fontsize=7)
-        axes[3].set_ylabel("u")
+            ax.set_ylabel(axis_label(req.output, unit=y_unit))
+            ax.set_xlabel("time [s]")
+        for bound in (req.u_min, req.u_max):
+            axes[3].axhline(bound, color="tab:red", ls=":", lw=1, zorder=4)
+        axes[3].plot([], [], color="tab:red", ls=":", lw=1, label="u limits")
+        axes[3].set_title("the control of every run", fontsize=9)
+        axes[3].set_ylabel(axis_label(req.input, unit=u_unit))
         axes[3].set_xlabel("time [s]")
-        axes[3].legend(loc="best", fontsize=7)
+        for ax in axes[1:]:
+            ax.legend(loc="best", fontsize=7)
         for ax in axes:
             ax.grid(True, alpha=0.3)
+        verdict = "passed" if self.passed else "NO DESIGN PASSED"
+        failed = sum(not c.passed for c in self.checks)
+        fig.suptitle(
+            f"mtn-fmu tune: {req.plant_fmu.name}, {req.output} <- {req.input} in "
+            f"[{req.u_min:g}, {req.u_max:g}], steps of {self.design.y_step:.4g}\n"
+            f"relative degree {f.order}, B_n {f.input_gain:.4g}, sample time "
+            f"{f.sample_time:g} s; {verdict}"
+            + (f" ({failed} of {len(self.checks)} runs missed)" if failed else ""),
+            fontsize=10,
+        )
         fig.tight_layout()
         return fig
 
@@ -175,6 +203,59 @@ class TuneResult:
             lines.append(f"  {c.name:24s} {verdict}  {figures}")
         lines.append(f"{'passed' if self.passed else 'no design passed'} in {self.wall_time:.1f} s")
         return "\n".join(lines)
+
+
+def _draw_check_run(
+    axes: Sequence[Axes], c: CheckRun, colour: str, req: TuneRequest, y_step: float
+) -> None:
+    """One run of the check in its colour: its output against its reference with the
+    target band and the verdict mark (the step runs' panel or the sine's), its ``u``."""
+    data = c.trace
+    assert data is not None
+    time, y, r, u = data["time"], data[req.output], data["y_ref"], data["u"]
+    verdict = "ok" if c.passed else "FAILED"
+    sine = c.name == "sine"
+    ax = axes[2] if sine else axes[1]
+    ax.plot(time, y, lw=1.2, color=colour, label=f"{c.name}: {verdict}", zorder=2)
+    ax.plot(time, r, "--", lw=0.8, color="k", zorder=3)
+    if sine and c.metrics.get("tracking_ratio", 0) > 0:
+        amplitude = c.metrics["tracking_error"] / c.metrics["tracking_ratio"]
+        band = SINE_TARGET * amplitude
+        period = max(1, round(2.0 * np.pi / c.metrics["omega"] / (time[1] - time[0])))
+        judged = slice(max(0, len(time) - period), None)
+    else:
+        band = STEP_TARGET * y_step
+        judged = slice(len(time) - max(1, len(time) // 10), None)
+    if c.metrics:
+        ax.fill_between(
+            time[judged], r[judged] - band, r[judged] + band, color=colour, alpha=0.2, lw=0
+        )
+    marker = {"marker": "o"} if c.passed else {"marker": "X", "markersize": 9}
+    ax.plot(time[-1:], y[-1:], ls="", color=colour, zorder=5, mec="k", mew=0.5, **marker)
+    if not sine:
+        move = float(r[-1] - y[0])
+        peak = int(np.nanargmax((y - r[-1]) * np.sign(move))) if move else 0
+        overshoot = float((y[peak] - r[-1]) * np.sign(move) / abs(move)) if move else 0.0
+        if overshoot > 0.05:
+            ax.annotate(
+                f"overshoot {overshoot:.0%}",
+                (time[peak], y[peak]),
+                textcoords="offset points",
+                xytext=(4, 4),
+                fontsize=7,
+                color=colour,
+            )
+            ax.plot(time[peak], y[peak], "v", color=colour, ms=6, zorder=5)
+    noise = c.name.startswith("noise")
+    axes[3].plot(
+        time,
+        u,
+        lw=0.8,
+        color=colour,
+        label=c.name,
+        alpha=0.45 if noise else 1.0,
+        zorder=1 if noise else 2,
+    )
 
 
 def _complex(p: complex) -> str:

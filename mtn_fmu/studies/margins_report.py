@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from mtn_fmu.outputs import markdown_cell
-from mtn_fmu.plotting import subplots
+from mtn_fmu.outputs import markdown_cell, save_figure
+from mtn_fmu.plotting import case_colours, plain_log_ticks, subplots
 from mtn_fmu.studies.margins_records import (
     GROUPS,
     MarginCase,
@@ -189,36 +189,50 @@ def _groups(rows: Sequence[MarginRow], scenario: str) -> list[tuple[str, list[Ma
     return out
 
 
+def _group_bound(targets: MarginTargets, key: str, group: str, case: MarginCase) -> float | None:
+    """The target a run of ``group`` must meet on the plotted ``key`` (``RMSE``: over the
+    nominal's), or None where its group has none (:meth:`MarginTargets.failures`)."""
+    if key == "RMSE":
+        if group in ("nominal", "plant", "monte_carlo"):
+            return targets.plant_rmse_ratio
+        if group == "noise" and case.noise_std <= targets.moderate_noise:
+            return targets.noise_rmse_ratio
+        return None
+    if group in ("nominal", "plant", "monte_carlo", "delay", "u_limit"):
+        return targets.final_error
+    return None
+
+
 def _plot(path: Path, rows: Sequence[MarginRow], targets: MarginTargets, title: str) -> None:
-    """Per scenario: RMSE over nominal and final error of every run, by group."""
+    """Per scenario: RMSE over nominal and final error of every run, by group; each group's
+    own targets as short lines over it; a run that meets every target of its group a filled
+    circle, one that misses any a red cross; plain tick labels."""
 
     scenarios = list(dict.fromkeys(r.scenario for r in rows))
-    fig, axes = subplots(2, len(scenarios), figsize=(6 * len(scenarios), 6.5), squeeze=False)
+    fig, axes = subplots(2, len(scenarios), figsize=(6.5 * len(scenarios), 7), squeeze=False)
+    colours = case_colours(GROUPS)
     for j, scenario in enumerate(scenarios):
         mine = [r for r in rows if r.scenario == scenario]
         nominal = next((r for r in mine if r.case.group == "nominal"), None)
         base = nominal.metrics["RMSE"] if nominal is not None and not nominal.diverged else math.nan
-        for i, (key, bound, label) in enumerate(
-            (
-                ("RMSE", targets.plant_rmse_ratio, "RMSE / nominal"),
-                ("final_error", targets.final_error, "final error"),
-            )
+        for i, (key, label) in enumerate(
+            (("RMSE", "RMSE / nominal"), ("final_error", "final error"))
         ):
             ax = axes[i][j]
             for g, group in enumerate(GROUPS):
-                pts = [r for r in mine if r.case.group == group]
-                values = [
-                    (float(r.metrics.get(key, math.nan)) / (base if key == "RMSE" else 1.0))
-                    for r in pts
-                    if not r.diverged
-                ]
-                xs = (
-                    g + np.linspace(-0.3, 0.3, len(values))
-                    if len(values) > 1
-                    else [g] * len(values)
-                )
-                ax.scatter(xs, values, s=8)
-                diverged = sum(r.diverged for r in pts)
+                pts = [r for r in mine if r.case.group == group and not r.diverged]
+                values = np.array(
+                    [float(r.metrics.get(key, math.nan)) for r in pts], dtype=float
+                ) / (base if key == "RMSE" else 1.0)
+                xs = g + np.linspace(-0.3, 0.3, len(pts)) if len(pts) > 1 else np.full(len(pts), g)
+                ok = np.array([r.passed for r in pts], dtype=bool)
+                ax.scatter(xs[ok], values[ok], s=14, color=colours[group], marker="o", zorder=3)
+                ax.scatter(xs[~ok], values[~ok], s=30, color="tab:red", marker="x", zorder=4)
+                for bound in dict.fromkeys(
+                    b for r in pts if (b := _group_bound(targets, key, group, r.case)) is not None
+                ):
+                    ax.hlines(bound, g - 0.42, g + 0.42, color="k", ls="--", lw=1, zorder=2)
+                diverged = sum(r.diverged for r in mine if r.case.group == group)
                 if diverged:
                     ax.annotate(
                         f"{diverged} diverged",
@@ -229,12 +243,19 @@ def _plot(path: Path, rows: Sequence[MarginRow], targets: MarginTargets, title: 
                         color="red",
                         fontsize=7,
                     )
-            ax.axhline(bound, color="k", ls="--", lw=0.8)
             ax.set_yscale("log")
+            plain_log_ticks(ax)
             ax.set_xticks(range(len(GROUPS)), GROUPS, rotation=30, fontsize=7)
             ax.set_ylabel(label)
             ax.set_title(f"{scenario}" if i == 0 else "")
             ax.grid(True, alpha=0.3)
-    fig.suptitle(f"Margins{': ' + title if title else ''}")
+    ax = axes[0][0]
+    ax.scatter([], [], s=14, color="0.4", marker="o", label="meets its group's targets")
+    ax.scatter([], [], s=30, color="tab:red", marker="x", label="misses a target")
+    ax.plot([], [], color="k", ls="--", lw=1, label="the group's target")
+    fig.legend(loc="upper right", fontsize=7)
+    failed = sum(not r.passed for r in rows)
+    verdict = "every run meets its targets" if not failed else f"{failed} run(s) miss a target"
+    fig.suptitle(f"Margins{': ' + title if title else ''}\n{len(rows)} runs: {verdict}")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
