@@ -36,7 +36,7 @@ import platform
 import tempfile
 import time
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,9 +44,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mtn_fmu.cosim import CosimulationError, FmuLoadError
+from mtn_fmu.cosim.labels import signal_units
 from mtn_fmu.errors import InputError
-from mtn_fmu.outputs import markdown_cell
-from mtn_fmu.plotting import subplots
+from mtn_fmu.outputs import markdown_cell, save_figure
+from mtn_fmu.plotting import axis_label, subplots
 from mtn_fmu.studies.scenario import (
     FmuBuilder,
     Scenario,
@@ -464,7 +465,17 @@ def _run_one(
         )
         artifacts = (write_signal_csv(out, {c: data[c] for c in keep}),)
         if any(not c.passed for c in signals):
-            artifacts += (_plot_difference(name, data, golden or {}, signals, report_dir),)
+            units = signal_units(
+                controller,
+                plant,
+                dict(scenario.connections.plant_to_controller),
+                dict(scenario.connections.controller_to_plant),
+                scenario.connections.reference_input,
+            )
+            title = f"{name}: {Path(controller).name} on {Path(plant).name}"
+            artifacts += (
+                _plot_difference(name, data, golden or {}, signals, report_dir, title, units),
+            )
     return outcome(
         PASSED if ok else FAILED,
         name=name,
@@ -484,11 +495,15 @@ def _plot_difference(
     golden: dict[str, NDArray[np.float64]],
     checks: Sequence[SignalCheck],
     report_dir: Path,
+    title: str = "",
+    units: Mapping[str, str] | None = None,
 ) -> Path:
-    """``<name>.png``: for each failed signal, its deviation from the golden and the band."""
+    """``<name>.png``: for each failed signal, its deviation from the golden and the band
+    (``atol + rtol |golden|``), the points outside it marked; titled with what ran, the
+    deviations in the signals' units."""
 
     failed = [c for c in checks if not c.passed]
-    fig, axes = subplots(len(failed), 1, sharex=True, figsize=(8, 2.2 * len(failed)))
+    fig, axes = subplots(len(failed), 1, sharex=True, figsize=(9, 2.4 * len(failed) + 0.9))
     axes = np.atleast_1d(axes)
     t = golden["time"]
     k = np.searchsorted(np.asarray(data["time"]), t)
@@ -497,18 +512,34 @@ def _plot_difference(
         d = np.asarray(data[check.signal], dtype=float)[k] - g
         band = check.atol + check.rtol * np.abs(g)
         out = np.abs(d) > band
-        ax.fill_between(t, -band, band, color="0.85", label="allowed band")
-        ax.plot(t, d, lw=0.8, label="this run - golden")
-        ax.plot(t[out], d[out], "r.", ms=3, label="outside")
-        ax.set_ylabel(f"d {check.signal}")
+        ax.fill_between(
+            t,
+            -band,
+            band,
+            color="tab:green",
+            alpha=0.25,
+            lw=0,
+            label=f"allowed band (atol {check.atol:.3g}, rtol {check.rtol:.3g})",
+        )
+        ax.plot(t, d, lw=0.8, color="tab:blue", label="this run - golden")
+        ax.plot(t[out], d[out], "r.", ms=3, label=f"outside ({check.outside} of {check.points})")
+        ax.set_ylabel(axis_label(f"d {check.signal}", unit=(units or {}).get(check.signal, "")))
+        ax.set_title(
+            f"{check.signal}: worst {check.max_deviation:.3g} at {check.worst_time:.4g} s",
+            fontsize=8,
+        )
+        ax.legend(loc="best", fontsize=7)
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[0].set_title(f"{name}: deviation from the golden result")
     axes[-1].set_xlabel("time [s]")
+    fig.suptitle(
+        f"{title or name}\ndeviation from the golden result: {len(failed)} signal(s) outside "
+        "their band",
+        fontsize=10,
+    )
     fig.tight_layout()
     path = report_dir / f"{name}.png"
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     return path
 
 

@@ -376,18 +376,42 @@ def _plots(
     bounds = {t.metric: t for t in scenario.thresholds}
     paths = []
 
-    fig, axes = subplots(1, len(shown), figsize=(3.2 * len(shown), 3))
-    for ax, m in zip(np.atleast_1d(axes), shown, strict=True):
-        values = [r[m] for r in ok if math.isfinite(r[m])]
-        ax.hist(values, bins=min(30, max(5, len(values) // 3)), color="tab:blue", alpha=0.8)
+    ncols = min(3, len(shown))
+    nrows = math.ceil(len(shown) / ncols)
+    fig, axes = subplots(nrows, ncols, figsize=(4.2 * ncols, 3.2 * nrows + 0.6), squeeze=False)
+    for ax, m in zip(axes.flat, shown, strict=False):
+        values = np.array([r[m] for r in ok if math.isfinite(r[m])], dtype=float)
+        low, high = float(values.min()), float(values.max())
+        if high <= low:  # one value: a bin about it
+            low, high = low - 0.5 * max(abs(low), 1e-12), high + 0.5 * max(abs(high), 1e-12)
+        # the bins span the data, not the threshold (which is drawn where it falls inside)
+        ax.hist(values, bins=min(30, max(5, len(values) // 3)), range=(low, high), alpha=0.8)
         t = bounds.get(m)
-        for bound in (t.maximum, t.minimum) if t else ():
-            if bound is not None:
-                ax.axvline(bound, color="tab:red", ls="--", lw=1, label="threshold")
+        for bound, side in ((t.maximum, "max"), (t.minimum, "min")) if t else ():
+            if bound is None:
+                continue
+            if low <= bound <= high:
+                ax.axvline(bound, color="tab:red", ls="--", lw=1, label=f"threshold ({side})")
+                ax.legend(loc="best", fontsize=7)
+            else:
+                ax.text(
+                    0.98,
+                    0.95,
+                    f"threshold {side} {bound:.3g}: off the data",
+                    transform=ax.transAxes,
+                    ha="right",
+                    va="top",
+                    fontsize=7,
+                    color="tab:red",
+                )
         ax.set_xlabel(m)
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
         ax.grid(True, alpha=0.3)
-    np.atleast_1d(axes)[0].set_ylabel("runs")
-    fig.suptitle(f"{scenario.name}: metric distributions ({len(ok)} runs)")
+    for ax in axes.flat[len(shown) :]:
+        ax.set_visible(False)
+    for row in axes:
+        row[0].set_ylabel("runs")
+    fig.suptitle(f"sweep {scenario.name}: metric distributions ({len(ok)} runs)")
     fig.tight_layout()
     paths.append(out / "metrics.png")
     fig.savefig(paths[-1], dpi=100)
