@@ -113,7 +113,7 @@ def plain_log_ticks(ax: Axes, axis: str = "y") -> None:
     low, high = ax.get_ylim() if axis == "y" else ax.get_xlim()
     plain = FuncFormatter(lambda x, _: f"{x:.3g}" if x > 0 else "")
     if low > 0 and high > 0 and high / low < 10:  # within a decade: evenly spaced ticks
-        target.set_major_locator(MaxNLocator(nbins=6))
+        target.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 5, 10]))
     target.set_major_formatter(plain)
     target.set_minor_formatter(NullFormatter())
 

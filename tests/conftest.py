@@ -26,6 +26,7 @@ LAYER_OF_MODULE = {
     "test_controller": "core",
     "test_differentiator": "core",
     "test_estimator": "core",
+    "test_figures": "core",
     "test_layers": "core",
     "test_metrics": "core",
     "test_outputs": "core",

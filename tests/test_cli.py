@@ -168,6 +168,9 @@ def test_cosim_prints_metrics_and_writes_the_files(full_run, built_fmus):
     lines = stdout.splitlines()
     assert lines[0].startswith("RMSE ") and "MAE " in lines[0] and "MAPE " in lines[0]
     assert lines[1:] == [
+        f"controller: {built_fmus[0]}",
+        f"plant: {built_fmus[1]}",
+        "loop: python (in Python, through FMPy)",  # Python FMUs: the loop cannot be native
         f"result: {out / 'r.csv'}",
         f"plot: {out / 'r.png'}",
         f"ssp: {out / 'loop.ssp'}",

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mtn_fmu import MTNController, StepReference, simulate_closed_loop
-from mtn_fmu.plotting import TRANSIENT_FRACTION, signals_figure, transient_end
+from mtn_fmu.plotting import SETTLING_BAND, signals_figure, transient_window
 from plant_models import HydraulicServo
 
 
@@ -57,19 +57,26 @@ def test_the_core_draws_without_importing_pyplot():
 def test_the_figure_zooms_on_the_transient(step_run):
     fig = signals_figure(step_run.data, columns=["y", "u"])
     axes = fig.axes
-    assert len(axes) == 4  # two signals, each whole and zoomed
+    assert len(axes) == 6  # y, its error, u: each whole and zoomed
     whole, zoom = axes[0], axes[1]
     t = step_run.time
+    error = step_run["y"] - step_run["y_ref"]
+    start, end, settled = transient_window(t, error, SETTLING_BAND)
     assert whole.get_xlim()[1] >= 0.99 * t[-1]
-    assert zoom.get_xlim()[1] <= 1.1 * transient_end(t)
-    # the zoomed panel holds the samples of the first 2 % and no later one
-    drawn = zoom.lines[-1].get_xdata()
-    assert drawn[-1] == t[t <= transient_end(t)][-1]
-    assert np.isclose(transient_end(t), t[0] + TRANSIENT_FRACTION * (t[-1] - t[0]))
+    assert zoom.get_xlim()[1] <= 1.1 * end
+    # the zoomed panel holds the samples of the transient and no later one
+    drawn = zoom.lines[0].get_xdata()
+    assert drawn[0] == start and drawn[-1] == t[t <= end][-1]
+    # the step settles (within 2 % of its unit move) in a few tens of ms, as measured here
+    assert settled is not None and 0.01 < settled < 0.05
+    assert np.all(np.abs(error[t >= settled]) <= SETTLING_BAND)
+    assert np.abs(error[t < settled][-1]) > SETTLING_BAND
     # the output is drawn against its reference in both panels
-    assert [line.get_label() for line in whole.lines] == ["y_ref", "y"]
+    assert [line.get_label() for line in whole.lines] == ["y", "y_ref"]
 
 
-def test_transient_end_keeps_two_samples():
-    assert transient_end(np.array([0.0, 1.0, 2.0])) == 2.0  # at least two steps shown
-    assert transient_end(np.linspace(0.0, 10.0, 10001)) == pytest.approx(0.2)
+def test_transient_window_keeps_some_samples():
+    t = np.linspace(0.0, 1.0, 1001)
+    error = np.where(t < 0.001, 1.0, 0.0)  # one sample outside the band
+    start, end, settled = transient_window(t, error, 0.02)
+    assert (start, settled) == (0.0, 0.001) and end == pytest.approx(0.01)

@@ -237,12 +237,12 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             write_csv(args.csv, exc.partial)
             print(f"partial result written to {args.csv}", file=sys.stderr)
         return EXIT_FAILED
-    print(f"controller: {controller}")
-    print(f"plant: {plant}")
-    print(f"loop: {result.loop} ({_LOOP_WHERE[result.loop]})")
     m = result.metrics()
     mape = "undefined (the reference is zero somewhere)" if m.mape != m.mape else f"{m.mape:.4f} %"
     print(f"RMSE {m.rmse:.5f}  MAE {m.mae:.5f}  MAPE {mape}")
+    print(f"controller: {controller}")
+    print(f"plant: {plant}")
+    print(f"loop: {result.loop} ({_LOOP_WHERE[result.loop]})")
     if args.csv:
         print(f"result: {result.write_csv(args.csv)}")
     if args.plot:

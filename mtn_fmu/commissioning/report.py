@@ -99,9 +99,8 @@ class TuneResult:
         for ax in axes[1:3]:
             ax.set_ylabel(axis_label(req.output, unit=y_unit))
             ax.set_xlabel("time [s]")
-        for bound in (req.u_min, req.u_max):
-            axes[3].axhline(bound, color="tab:red", ls=":", lw=1, zorder=4)
-        axes[3].plot([], [], color="tab:red", ls=":", lw=1, label="u limits")
+        for bound, label in ((req.u_min, "u limits"), (req.u_max, "_u upper limit")):
+            axes[3].axhline(bound, color="tab:red", ls=":", lw=1, zorder=4, label=label)
         axes[3].set_title("the control of every run", fontsize=9)
         axes[3].set_ylabel(axis_label(req.input, unit=u_unit))
         axes[3].set_xlabel("time [s]")

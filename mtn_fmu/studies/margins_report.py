@@ -8,7 +8,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from mtn_fmu.studies.margins_records import (
     MarginSpec,
     MarginTargets,
 )
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = []
 
@@ -204,6 +207,11 @@ def _group_bound(targets: MarginTargets, key: str, group: str, case: MarginCase)
 
 
 def _plot(path: Path, rows: Sequence[MarginRow], targets: MarginTargets, title: str) -> None:
+    """Write ``margins.png`` (:func:`_figure`)."""
+    save_figure(_figure(rows, targets, title), path, dpi=110)
+
+
+def _figure(rows: Sequence[MarginRow], targets: MarginTargets, title: str) -> Figure:
     """Per scenario: RMSE over nominal and final error of every run, by group; each group's
     own targets as short lines over it; a run that meets every target of its group a filled
     circle, one that misses any a red cross; plain tick labels."""
@@ -258,4 +266,4 @@ def _plot(path: Path, rows: Sequence[MarginRow], targets: MarginTargets, title: 
     verdict = "every run meets its targets" if not failed else f"{failed} run(s) miss a target"
     fig.suptitle(f"Margins{': ' + title if title else ''}\n{len(rows)} runs: {verdict}")
     fig.tight_layout()
-    save_figure(fig, path, dpi=110)
+    return fig

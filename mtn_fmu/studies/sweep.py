@@ -32,7 +32,7 @@ import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from fmpy import read_model_description
@@ -58,6 +58,9 @@ from mtn_fmu.studies.scenario import (
     SweepParameter,
     resolve_fmus,
 )
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = [
     "RunOutcome",
@@ -364,18 +367,14 @@ def _short(value: Any) -> str:
     return f"{value:.5g}" if isinstance(value, float) else str(value)
 
 
-def _plots(
-    out: Path, scenario: Scenario, rows: Sequence[Mapping[str, Any]], names: Sequence[str]
-) -> list[Path]:
-    """``metrics.png``, ``worst.png``, ``parameters.png`` (matplotlib, Agg backend)."""
-
-    ok = [r for r in rows if r["status"] == OK]
-    if not ok:
-        return []
-    shown = [m for m in METRICS if any(math.isfinite(r[m]) for r in ok)]
-    bounds = {t.metric: t for t in scenario.thresholds}
-    paths = []
-
+def _metrics_figure(
+    scenario: Scenario,
+    ok: Sequence[Mapping[str, Any]],
+    shown: Sequence[str],
+    bounds: Mapping[str, Any],
+) -> Figure:
+    """``metrics.png``: a histogram per metric in a grid of up to three columns, its bins
+    spanning the data; a threshold a line where it falls within them, else named."""
     ncols = min(3, len(shown))
     nrows = math.ceil(len(shown) / ncols)
     fig, axes = subplots(nrows, ncols, figsize=(4.2 * ncols, 3.2 * nrows + 0.6), squeeze=False)
@@ -413,6 +412,22 @@ def _plots(
         row[0].set_ylabel("runs")
     fig.suptitle(f"sweep {scenario.name}: metric distributions ({len(ok)} runs)")
     fig.tight_layout()
+    return fig
+
+
+def _plots(
+    out: Path, scenario: Scenario, rows: Sequence[Mapping[str, Any]], names: Sequence[str]
+) -> list[Path]:
+    """``metrics.png``, ``worst.png``, ``parameters.png`` (matplotlib, Agg backend)."""
+
+    ok = [r for r in rows if r["status"] == OK]
+    if not ok:
+        return []
+    shown = [m for m in METRICS if any(math.isfinite(r[m]) for r in ok)]
+    bounds = {t.metric: t for t in scenario.thresholds}
+    paths = []
+
+    fig = _metrics_figure(scenario, ok, shown, bounds)
     paths.append(out / "metrics.png")
     fig.savefig(paths[-1], dpi=100)
 
