@@ -36,6 +36,10 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+#: A step run overshooting its final reference by more than this share of its move is
+#: marked in the figure with its overshoot.
+OVERSHOOT_MARKED = 0.1
+
 __all__ = [
     "TuneResult",
     "write_tuned_parameters",
@@ -235,7 +239,7 @@ def _draw_check_run(
         move = float(r[-1] - y[0])
         peak = int(np.nanargmax((y - r[-1]) * np.sign(move))) if move else 0
         overshoot = float((y[peak] - r[-1]) * np.sign(move) / abs(move)) if move else 0.0
-        if overshoot > 0.05:
+        if overshoot > OVERSHOOT_MARKED:
             ax.annotate(
                 f"overshoot {overshoot:.0%}",
                 (time[peak], y[peak]),
