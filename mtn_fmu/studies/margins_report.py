@@ -252,6 +252,7 @@ def _figure(rows: Sequence[MarginRow], targets: MarginTargets, title: str) -> Fi
                         fontsize=7,
                     )
             ax.set_yscale("log")
+            ax.margins(y=0.08)  # a target at the data's edge stays inside the frame
             plain_log_ticks(ax)
             ax.set_xticks(range(len(GROUPS)), GROUPS, rotation=30, fontsize=7)
             ax.set_ylabel(label)
