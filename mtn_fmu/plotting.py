@@ -246,7 +246,8 @@ def signals_figure(
             whole = keep is not zoom
             if name == "\0error":
                 _error_panel(ax, time[keep], error[keep], band, whole)
-                ax.set_ylabel(axis_label("|y - y_ref|" if whole else "y - y_ref", unit=out_unit))
+                difference = f"{output_column} - {reference_column}"
+                ax.set_ylabel(axis_label(f"|{difference}|" if whole else difference, unit=out_unit))
                 continue
             values = np.asarray(data[name], dtype=float)
             ax.plot(time[keep], values[keep], lw=1.4, color="tab:blue", label=name, zorder=2)

@@ -472,7 +472,7 @@ def test_cosim_reads_units_and_limits_from_the_fmus_and_says_what_ran(native2, t
 
 
 @pytest.mark.fmu
-def test_build_with_parameters_writes_the_controller_only_unless_asked(tmp_path):
+def test_build_with_parameters_writes_the_controller_only_unless_asked(tmp_path, capsys):
     from mtn_fmu.cli import main
 
     toml = tmp_path / "tuned.toml"
@@ -485,6 +485,9 @@ def test_build_with_parameters_writes_the_controller_only_unless_asked(tmp_path)
         args = ["build", "--no-native", "--output-dir", str(out), "--parameters", str(toml)]
         assert main([*args, *extra]) == 0
         assert sorted(p.name for p in out.glob("*.fmu")) == expected
+        printed = capsys.readouterr()
+        assert printed.out.split() == [str(out / name) for name in reversed(expected)]
+        assert ("the controller FMUs only" in printed.err) == (not extra)
     out = tmp_path / "plain"
     assert main(["build", "--no-native", "--no-plants", "--output-dir", str(out)]) == 0
     assert [p.name for p in out.glob("*.fmu")] == ["MTNController.fmu"]

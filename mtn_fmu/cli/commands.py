@@ -95,6 +95,12 @@ def cmd_build(args: argparse.Namespace) -> int:
     plants = args.plants if args.plants is not None else args.parameters is None
     for path in build_all(args.output_dir, structure, params, plants=plants):
         print(path)
+    if not plants and args.plants is None:
+        print(
+            "mtn-fmu build: the controller FMUs only (--parameters tunes the controller; "
+            "--plants also builds the plant FMUs)",
+            file=sys.stderr,
+        )
     if native:
         for line in platform_report(platforms, skipped):
             print(f"mtn-fmu build: {line}", file=sys.stderr)
