@@ -128,10 +128,12 @@ def test_on_a_sine_the_reference_is_drawn_on_top_of_the_output():
 
 
 @pytest.mark.core
-def test_the_core_result_figure_passes_title_units_and_limits(hydraulic_step):
-    fig = hydraulic_step.figure(
-        ["y", "u"], title="core loop", units={"y": "m"}, limits={"u": (-5.0, 5.0)}
-    )
+def test_the_core_result_figure_passes_title_units_and_limits():
+    from mtn_fmu import MTNController, StepReference, simulate_closed_loop
+    from plant_models import HydraulicServo
+
+    run = simulate_closed_loop(MTNController(), HydraulicServo(), StepReference(1.0), 0.05)
+    fig = run.figure(["y", "u"], title="core loop", units={"y": "m"}, limits={"u": (-5.0, 5.0)})
     assert fig.get_suptitle().startswith("core loop\nRMSE")
     assert fig.axes[0].get_ylabel() == "y [m]"
     assert len([ln for ln in fig.axes[4].lines if "limit" in ln.get_label()]) == 2
