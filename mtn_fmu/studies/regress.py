@@ -54,7 +54,7 @@ import tempfile
 import time
 import traceback
 import xml.etree.ElementTree as ET
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -62,6 +62,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mtn_fmu.cosim import CosimulationError
+from mtn_fmu.cosim.labels import signal_units
 from mtn_fmu.errors import InputError
 from mtn_fmu.outputs import (
     OutputError,
@@ -72,7 +73,7 @@ from mtn_fmu.outputs import (
     remove_outputs,
     save_figure,
 )
-from mtn_fmu.plotting import subplots
+from mtn_fmu.plotting import axis_label, subplots
 from mtn_fmu.studies.golden import (
     SignalCheck,
     check_golden,
@@ -204,11 +205,8 @@ class RegressionReport:
                 ERROR: "**ERROR**",
                 SKIPPED: "not run",
             }[o.status]
-            lines.append(
-                f"| `{markdown_cell(o.name)}` | {result} | {o.duration:.2f} | "
-                + " | ".join(cells)
-                + " |"
-            )
+            row = [f"`{o.name}`", result, f"{o.duration:.2f}", *cells]
+            lines.append("| " + " | ".join(markdown_cell(c) for c in row) + " |")
         for o in self.outcomes:
             lines += ["", f"## `{o.name}`: {o.status}", "", f"File: `{o.path}`", ""]
             lines += [f"- {line}" for line in o.details()]
@@ -503,8 +501,19 @@ def _run_checks(
         artifacts += kept
         notes.append(note)
         if any(not c.passed for c in signals):
+            units = signal_units(
+                controller,
+                plant,
+                dict(scenario.connections.plant_to_controller),
+                dict(scenario.connections.controller_to_plant),
+                scenario.connections.reference_input,
+            )
+            title = f"{name}: {Path(controller).name} on {Path(plant).name}"
             kept, note = _keep(
-                lambda: _plot_difference(name, data, golden or {}, signals, report_dir), "plot"
+                lambda: _plot_difference(
+                    name, data, golden or {}, signals, report_dir, title, units
+                ),
+                "plot",
             )
             artifacts += kept
             notes.append(note)
@@ -526,11 +535,15 @@ def _plot_difference(
     golden: dict[str, NDArray[np.float64]],
     checks: Sequence[SignalCheck],
     report_dir: Path,
+    title: str = "",
+    units: Mapping[str, str] | None = None,
 ) -> Path:
-    """``<name>.png``: for each failed signal, its deviation from the golden and the band."""
+    """``<name>.png``: for each failed signal, its deviation from the golden and the band
+    (``atol + rtol |golden|``), the points outside it marked; titled with what ran, the
+    deviations in the signals' units."""
 
     failed = [c for c in checks if not c.passed]
-    fig, axes = subplots(len(failed), 1, sharex=True, figsize=(8, 2.2 * len(failed)))
+    fig, axes = subplots(len(failed), 1, sharex=True, figsize=(9, 2.4 * len(failed) + 0.9))
     axes = np.atleast_1d(axes)
     t = golden["time"]
     k = np.searchsorted(np.asarray(data["time"]), t)
@@ -539,14 +552,30 @@ def _plot_difference(
         d = np.asarray(data[check.signal], dtype=float)[k] - g
         band = check.atol + check.rtol * np.abs(g)
         out = np.abs(d) > band
-        ax.fill_between(t, -band, band, color="0.85", label="allowed band")
-        ax.plot(t, d, lw=0.8, label="this run - golden")
-        ax.plot(t[out], d[out], "r.", ms=3, label="outside")
-        ax.set_ylabel(f"d {check.signal}")
+        ax.fill_between(
+            t,
+            -band,
+            band,
+            color="tab:green",
+            alpha=0.25,
+            lw=0,
+            label=f"allowed band (atol {check.atol:.3g}, rtol {check.rtol:.3g})",
+        )
+        ax.plot(t, d, lw=0.8, color="tab:blue", label="this run - golden")
+        ax.plot(t[out], d[out], "r.", ms=3, label=f"outside ({check.outside} of {check.points})")
+        ax.set_ylabel(axis_label(f"d {check.signal}", unit=(units or {}).get(check.signal, "")))
+        ax.set_title(
+            f"{check.signal}: worst {check.max_deviation:.3g} at {check.worst_time:.4g} s",
+            fontsize=8,
+        )
+        ax.legend(loc="best", fontsize=7)
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[0].set_title(f"{name}: deviation from the golden result")
     axes[-1].set_xlabel("time [s]")
+    fig.suptitle(
+        f"{title or name}\ndeviation from the golden result: {len(failed)} signal(s) outside "
+        "their band",
+        fontsize=10,
+    )
     fig.tight_layout()
     path = report_dir / f"{name}.png"
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -32,12 +32,13 @@ import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from fmpy import read_model_description
 from tqdm import tqdm
 
+from mtn_fmu.outputs import markdown_cell
 from mtn_fmu.plotting import subplots
 from mtn_fmu.studies.runs import (
     FAILED,
@@ -57,6 +58,9 @@ from mtn_fmu.studies.scenario import (
     SweepParameter,
     resolve_fmus,
 )
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = [
     "RunOutcome",
@@ -347,16 +351,13 @@ def _summary(
     ]
     for m in METRICS:
         lines.append(f"| {m} " + _stats([r[m] for r in ok]))
-    lines += ["", "## Worst runs", "", "| run | status | " + " | ".join(names) + " | RMSE | note |"]
+    header = ["run", "status", *names, "RMSE", "note"]
+    lines += ["", "## Worst runs", "", "| " + " | ".join(markdown_cell(h) for h in header) + " |"]
     lines.append("|---" * (len(names) + 4) + "|")
     for r in _worst(rows, 10):
-        cells = [_short(r[n]) for n in names]
-        note = (r["message"] or r["thresholds"]).replace("|", "\\|")[:160]
-        lines.append(
-            f"| {r['run']} | {r['status']} | "
-            + " | ".join(cells)
-            + f" | {_short(r['RMSE'])} | {note} |"
-        )
+        note = str(r["message"] or r["thresholds"])[:160]
+        cells = [r["run"], r["status"], *(_short(r[n]) for n in names), _short(r["RMSE"]), note]
+        lines.append("| " + " | ".join(markdown_cell(c) for c in cells) + " |")
     if plots:
         lines += ["", "## Plots", ""] + [f"![{p.stem}]({p.name})" for p in plots]
     return "\n".join(lines) + "\n"
@@ -364,6 +365,54 @@ def _summary(
 
 def _short(value: Any) -> str:
     return f"{value:.5g}" if isinstance(value, float) else str(value)
+
+
+def _metrics_figure(
+    scenario: Scenario,
+    ok: Sequence[Mapping[str, Any]],
+    shown: Sequence[str],
+    bounds: Mapping[str, Any],
+) -> Figure:
+    """``metrics.png``: a histogram per metric in a grid of up to three columns, its bins
+    spanning the data; a threshold a line where it falls within them, else named."""
+    ncols = min(3, len(shown))
+    nrows = math.ceil(len(shown) / ncols)
+    fig, axes = subplots(nrows, ncols, figsize=(4.2 * ncols, 3.2 * nrows + 0.6), squeeze=False)
+    for ax, m in zip(axes.flat, shown, strict=False):
+        values = np.array([r[m] for r in ok if math.isfinite(r[m])], dtype=float)
+        low, high = float(values.min()), float(values.max())
+        if high <= low:  # one value: a bin about it
+            low, high = low - 0.5 * max(abs(low), 1e-12), high + 0.5 * max(abs(high), 1e-12)
+        # the bins span the data, not the threshold (which is drawn where it falls inside)
+        ax.hist(values, bins=min(30, max(5, len(values) // 3)), range=(low, high), alpha=0.8)
+        t = bounds.get(m)
+        for bound, side in ((t.maximum, "max"), (t.minimum, "min")) if t else ():
+            if bound is None:
+                continue
+            if low <= bound <= high:
+                ax.axvline(bound, color="tab:red", ls="--", lw=1, label=f"threshold ({side})")
+                ax.legend(loc="best", fontsize=7)
+            else:
+                ax.text(
+                    0.98,
+                    0.95,
+                    f"threshold {side} {bound:.3g}: off the data",
+                    transform=ax.transAxes,
+                    ha="right",
+                    va="top",
+                    fontsize=7,
+                    color="tab:red",
+                )
+        ax.set_xlabel(m)
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
+        ax.grid(True, alpha=0.3)
+    for ax in axes.flat[len(shown) :]:
+        ax.set_visible(False)
+    for row in axes:
+        row[0].set_ylabel("runs")
+    fig.suptitle(f"sweep {scenario.name}: metric distributions ({len(ok)} runs)")
+    fig.tight_layout()
+    return fig
 
 
 def _plots(
@@ -378,19 +427,7 @@ def _plots(
     bounds = {t.metric: t for t in scenario.thresholds}
     paths = []
 
-    fig, axes = subplots(1, len(shown), figsize=(3.2 * len(shown), 3))
-    for ax, m in zip(np.atleast_1d(axes), shown, strict=True):
-        values = [r[m] for r in ok if math.isfinite(r[m])]
-        ax.hist(values, bins=min(30, max(5, len(values) // 3)), color="tab:blue", alpha=0.8)
-        t = bounds.get(m)
-        for bound in (t.maximum, t.minimum) if t else ():
-            if bound is not None:
-                ax.axvline(bound, color="tab:red", ls="--", lw=1, label="threshold")
-        ax.set_xlabel(m)
-        ax.grid(True, alpha=0.3)
-    np.atleast_1d(axes)[0].set_ylabel("runs")
-    fig.suptitle(f"{scenario.name}: metric distributions ({len(ok)} runs)")
-    fig.tight_layout()
+    fig = _metrics_figure(scenario, ok, shown, bounds)
     paths.append(out / "metrics.png")
     fig.savefig(paths[-1], dpi=100)
 
