@@ -37,6 +37,7 @@ LAYER_OF_MODULE = {
     "test_example_plants": "fmu",
     "test_fmu": "fmu",
     "test_fmu_errors": "fmu",
+    "test_model_exchange": "fmu",
     "test_native_fmu": "fmu",
     "test_native_robustness": "fmu",
     "test_shaping_native": "fmu",
