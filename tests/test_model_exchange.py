@@ -153,3 +153,75 @@ def test_a_coarser_tolerance_moves_the_result_by_what_the_tolerance_says(stop_ma
 def test_settings_are_validated(field, value):
     with pytest.raises(InputError, match=field):
         ModelExchangeSettings(**{field: value})
+
+
+# --------------------------------------------------------------------------------------
+# an ME plant in the tools: the closed loop through cosimulate and the CLI
+
+
+@pytest.fixture(scope="module")
+def me_only_plant(tmp_path_factory):
+    from fmus.build_stop_mass import build_stop_mass_fmu
+
+    folder = tmp_path_factory.mktemp("stop_mass_me")
+    return build_stop_mass_fmu(folder, me_only=True), build_stop_mass_fmu(folder)
+
+
+def _closed_loop(controller, plant, interface, stop_time=0.5):
+    from mtn_fmu import StepReference
+    from mtn_fmu.cosim import cosimulate
+
+    return cosimulate(
+        controller, plant, StepReference(0.05), stop_time, H,
+        plant_to_controller={"x": "y"}, controller_to_plant={"u": "u"},
+        controller_parameters={"sample_time": H}, loop="python", plant_interface=interface,
+    )  # fmt: skip
+
+
+@pytest.mark.cosim
+def test_an_me_only_plant_closes_the_loop_like_the_cs_twin(native_fmus, me_only_plant):
+    # measured over 2 s: x within 8e-9 m, u within 1.8e-6 (its peak 2.2)
+    controller = native_fmus[("MTNController", 2)]
+    me_only, both = me_only_plant
+    me = _closed_loop(controller, me_only, None)  # the only interface it has
+    cs = _closed_loop(controller, both, "cs")
+    assert (me.plant_interface, cs.plant_interface) == ("me", "cs")
+    assert me.loop == "python"
+    assert np.abs(me.data["x"] - cs.data["x"]).max() < 1e-7
+    assert np.abs(me.data["u"] - cs.data["u"]).max() < 1e-4 * np.abs(cs.data["u"]).max()
+
+
+@pytest.mark.cosim
+def test_the_interface_asked_for_must_exist(native_fmus, me_only_plant):
+    from mtn_fmu.cosim import FmuLoadError
+    from mtn_fmu.cosim.native_loop import LoopUnavailableError
+
+    controller = native_fmus[("MTNController", 2)]
+    me_only, both = me_only_plant
+    with pytest.raises(FmuLoadError, match="no co-simulation interface"):
+        _closed_loop(controller, me_only, "cs")
+    with pytest.raises(LoopUnavailableError, match="model exchange"):
+        from mtn_fmu import StepReference
+        from mtn_fmu.cosim import cosimulate
+
+        cosimulate(
+            controller, both, StepReference(0.05), 0.01, H,
+            plant_to_controller={"x": "y"}, controller_to_plant={"u": "u"},
+            controller_parameters={"sample_time": H}, loop="native", plant_interface="me",
+        )  # fmt: skip
+
+
+@pytest.mark.cosim
+def test_cosim_cli_takes_an_me_only_plant(native_fmus, me_only_plant, tmp_path, capsys):
+    from mtn_fmu.cli import main
+
+    me_only, _ = me_only_plant
+    code = main([
+        "cosim", "--controller", str(native_fmus[("MTNController", 2)]), "--plant",
+        str(me_only), "--feedback", "x->y", "--drive", "u->u", "--stop-time", "0.2",
+        "--step-size", "1e-3", "--set-controller", "sample_time=1e-3", "--reference", "step",
+        "--step-value", "0.05", "--csv", str(tmp_path / "me.csv"), "--plot", "",
+    ])  # fmt: skip
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert (tmp_path / "me.csv").is_file()

@@ -179,6 +179,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the communication loop runs: in C when both FMUs are native (auto, "
         "the default), or forced; the same numbers either way",
     )
+    c.add_argument(
+        "--plant-interface",
+        choices=("cs", "me"),
+        default=None,
+        help="run the plant through co-simulation (cs) or model exchange (me: CVODE "
+        "integrates it, in the Python loop); default: co-simulation where the plant FMU has "
+        "it, else model exchange",
+    )
     c.set_defaults(func=cmd_cosim)
 
     d = sub.add_parser("docs", help="write the FMU variable tables as Markdown")

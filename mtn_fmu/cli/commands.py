@@ -217,6 +217,7 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             plant_parameters=plant_params,
             debug_logging=args.debug_logging,
             loop=args.loop,
+            plant_interface=args.plant_interface,
         )
     except LoopUnavailableError as exc:
         raise UsageError(str(exc)) from exc

@@ -65,7 +65,9 @@ class PlantRunner:
         self.vr_in = variables[request.input].valueReference
         self.request = request
         self.h = step_size
-        self.restore = "state" if md.coSimulation.canGetAndSetFMUstate else "instance"
+        # an ME plant restarts as a new instance (its solver holds state of its own)
+        cs = md.coSimulation if self.fmu.interface == "cs" else None
+        self.restore = "state" if cs is not None and cs.canGetAndSetFMUstate else "instance"
         # FMPy's names of the state calls: fmi2GetFMUstate, fmi3GetFMUState
         self._state = "FMUstate" if self.version == 2 else "FMUState"
         self.instances = 0

@@ -17,26 +17,31 @@ from typing import Any
 from fmpy import extract, platform, platform_tuple, read_model_description
 from fmpy.fmi1 import calloc, free
 from fmpy.fmi2 import (
+    FMU2Model,
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
-from fmpy.fmi3 import FMU3Slave
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 
 from controller_fmu.export import fmi_parameter_values
+from mtn_fmu.cosim.model_exchange import ModelExchangeSettings, ModelExchangeSlave
 from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import ParameterValue
 
 __all__ = [
     "ALWAYS_LOGGED",
+    "INTERFACES",
     "ExtractedFmu",
     "FmuLoadError",
     "LoadedFmu",
+    "choose_interface",
     "extract_fmu",
     "initialize",
     "load_fmu",
+    "model_identifier",
     "require_variables",
     "set_start_values",
 ]
@@ -44,6 +49,12 @@ __all__ = [
 
 class FmuLoadError(InputError):
     """A file is missing, is not an FMU, or lacks what the co-simulation needs."""
+
+
+#: The FMI interfaces a plant is taken through: ``"cs"`` (co-simulation: the FMU integrates
+#: itself) and ``"me"`` (model exchange: CVODE integrates it here,
+#: :mod:`mtn_fmu.cosim.model_exchange`). ``None`` chooses co-simulation where the FMU has it.
+INTERFACES = ("cs", "me")
 
 
 @dataclass(frozen=True)
@@ -55,6 +66,8 @@ class ExtractedFmu:
     description: Any
     unzipped: Path
     python: bool  # PythonFMU's runtime
+    interface: str = "cs"  # one of INTERFACES
+    me_settings: ModelExchangeSettings | None = None
 
     @property
     def version(self) -> int:
@@ -69,12 +82,20 @@ class ExtractedFmu:
     def instantiate(self, name: str, log: list[str]) -> Any:
         """A new FMPy slave (``FMU2Slave`` or ``FMU3Slave``), instantiated with logging on,
         its messages appended to ``log``."""
-        return _instantiate(self.description, self.unzipped, name, log)
+        return _instantiate(
+            self.description, self.unzipped, name, log, self.interface, self.me_settings
+        )
 
     def loaded(self, instance: Any) -> LoadedFmu:
         """The record of ``instance`` (one of :meth:`instantiate`'s) with this FMU's data."""
         return LoadedFmu(
-            self.path, self.description, instance, self.refs, self.unzipped, self.python
+            self.path,
+            self.description,
+            instance,
+            self.refs,
+            self.unzipped,
+            self.python,
+            self.interface,
         )
 
     def remove(self) -> None:
@@ -82,14 +103,55 @@ class ExtractedFmu:
         shutil.rmtree(self.unzipped, ignore_errors=True)
 
 
-def extract_fmu(path: str | Path) -> ExtractedFmu:
-    """Check that ``path`` is an FMI 2.0 or 3.0 co-simulation FMU and extract it.
+def choose_interface(md: Any, path: Path, interface: str | None) -> str:
+    """The interface an FMU runs through: ``interface`` if the FMU has it, else co-simulation
+    where it has it, else model exchange.
 
     Raises
     ------
     FmuLoadError
-        The file is missing, not an FMU, of another FMI version or kind, or a Python FMU
-        without the resource file its runtime needs.
+        ``interface`` is not one of :data:`INTERFACES`, or the FMU lacks it.
+    """
+    offered = [
+        i for i, kind in zip(INTERFACES, (md.coSimulation, md.modelExchange), strict=True) if kind
+    ]
+    if interface is not None and interface not in INTERFACES:
+        raise FmuLoadError(f"interface must be one of {', '.join(INTERFACES)}, got {interface!r}")
+    if not offered:
+        raise FmuLoadError(f"{path} has neither a co-simulation nor a model-exchange interface")
+    if interface is None:
+        return offered[0]
+    if interface not in offered:
+        names = {"cs": "co-simulation", "me": "model exchange"}
+        raise FmuLoadError(
+            f"{path} has no {names[interface]} interface (it offers "
+            f"{' and '.join(names[i] for i in offered)})"
+        )
+    return interface
+
+
+def model_identifier(md: Any, interface: str) -> str:
+    """The model identifier of ``md``'s ``interface`` (one of :data:`INTERFACES`)."""
+    return (md.coSimulation if interface == "cs" else md.modelExchange).modelIdentifier
+
+
+def extract_fmu(
+    path: str | Path,
+    interface: str | None = None,
+    me_settings: ModelExchangeSettings | None = None,
+) -> ExtractedFmu:
+    """Check that ``path`` is an FMI 2.0 or 3.0 FMU with a co-simulation or a model-exchange
+    interface and extract it.
+
+    ``interface`` (one of :data:`INTERFACES`) chooses how it runs; by default through
+    co-simulation where the FMU has it, else model exchange, integrated with ``me_settings``
+    (:class:`~mtn_fmu.cosim.model_exchange.ModelExchangeSettings`' defaults if ``None``).
+
+    Raises
+    ------
+    FmuLoadError
+        The file is missing, not an FMU, of another FMI version, without the interface asked
+        for, or a Python FMU without the resource file its runtime needs.
     """
     path = Path(path)
     if not path.is_file():
@@ -102,18 +164,15 @@ def extract_fmu(path: str | Path) -> ExtractedFmu:
         raise FmuLoadError(
             f"{path} is an FMI {md.fmiVersion} FMU; co-simulation needs FMI 2.0 or 3.0"
         )
-    if md.coSimulation is None:
-        raise FmuLoadError(
-            f"{path} is not an FMI {md.fmiVersion} co-simulation FMU (model exchange only)"
-        )
+    chosen = choose_interface(md, path, interface)
     unzipped = Path(extract(str(path), include=_needed))
     # PythonFMU's runtime dereferences resources/slavemodule.txt without checking it:
     # a PythonFMU FMU without it would crash the host process, so check first
-    python = _is_pythonfmu(unzipped, md)
+    python = _is_pythonfmu(unzipped, md, chosen)
     if python and not (unzipped / "resources" / "slavemodule.txt").is_file():
         shutil.rmtree(unzipped, ignore_errors=True)
         raise FmuLoadError(f"{path} is a Python FMU without resources/slavemodule.txt")
-    return ExtractedFmu(path, md, unzipped, python)
+    return ExtractedFmu(path, md, unzipped, python, chosen, me_settings)
 
 
 @dataclass(frozen=True)
@@ -126,6 +185,7 @@ class LoadedFmu:
     refs: dict[str, tuple[int, str]]  # name -> (valueReference, type)
     unzipped: Path
     python: bool = False  # PythonFMU's runtime
+    interface: str = "cs"  # one of INTERFACES
 
     @property
     def version(self) -> int:
@@ -149,23 +209,30 @@ def _needed(name: str) -> bool:
     return True
 
 
-def _is_pythonfmu(unzipped: Path, md: Any) -> bool:
+def _is_pythonfmu(unzipped: Path, md: Any, interface: str) -> bool:
     """Whether the FMU's binary is PythonFMU's runtime (it names its resource file)."""
     binaries = unzipped / "binaries"
-    ident = md.coSimulation.modelIdentifier
+    ident = model_identifier(md, interface)
     for lib in binaries.glob(f"*/{ident}.*") if binaries.is_dir() else ():
         if b"slavemodule.txt" in lib.read_bytes():
             return True
     return False
 
 
-def load_fmu(path: str | Path, name: str, log: list[str], debug: bool = False) -> LoadedFmu:
-    """Extract and instantiate the FMU at ``path`` as instance ``name``.
+def load_fmu(
+    path: str | Path,
+    name: str,
+    log: list[str],
+    debug: bool = False,
+    interface: str | None = None,
+) -> LoadedFmu:
+    """Extract and instantiate the FMU at ``path`` as instance ``name``, through
+    ``interface`` (see :func:`extract_fmu`).
 
     Errors and warnings always reach ``log`` (the categories of :data:`ALWAYS_LOGGED` that the
     FMU declares); with ``debug`` every category does.
     """
-    extracted = extract_fmu(path)
+    extracted = extract_fmu(path, interface)
     try:
         fmu = extracted.instantiate(name, log)
     except Exception:
@@ -195,12 +262,24 @@ def _log_line(status: int, instance: str, message: bytes | None) -> str:
     return f"[{label}] {instance}: {message.decode(errors='replace') if message else ''}"
 
 
-def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
+def _instantiate(
+    md: Any,
+    unzipped: Path,
+    name: str,
+    log: list[str],
+    interface: str = "cs",
+    me_settings: ModelExchangeSettings | None = None,
+) -> Any:
     """An FMI 2.0 or 3.0 co-simulation instance with logging on, its messages appended to
     ``log`` in one format (FMI 3.0's logger has no instance name: ``name`` stands in);
-    FMI 3.0 without event mode or early return."""
+    FMI 3.0 without event mode or early return. Through model exchange, the instance is
+    wrapped in a :class:`~mtn_fmu.cosim.model_exchange.ModelExchangeSlave`, which answers
+    the same calls."""
     three = md.fmiVersion == "3.0"
-    slave = FMU3Slave if three else FMU2Slave
+    if interface == "me":
+        slave = FMU3Model if three else FMU2Model
+    else:
+        slave = FMU3Slave if three else FMU2Slave
 
     def on_message3(environment, status, category, message):
         log.append(_log_line(status, name, message))
@@ -216,7 +295,7 @@ def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
         fmu = slave(
             guid=md.guid,
             unzipDirectory=str(unzipped),
-            modelIdentifier=md.coSimulation.modelIdentifier,
+            modelIdentifier=model_identifier(md, interface),
             instanceName=name,
         )
         if three:
@@ -225,6 +304,8 @@ def _instantiate(md: Any, unzipped: Path, name: str, log: list[str]) -> Any:
             fmu.instantiate(callbacks=callbacks, loggingOn=True)
     except Exception as exc:  # no binary for this platform, or fmiXInstantiate failed
         raise FmuLoadError(f"{md.modelName}: cannot instantiate the FMU: {exc}") from exc
+    if interface == "me":
+        fmu = ModelExchangeSlave(fmu, md, me_settings)
     fmu._mtn_callbacks = callbacks  # keep the ctypes callbacks alive with the instance
     return fmu
 

@@ -36,6 +36,7 @@ __all__ = [
     "RELATIVE_TOLERANCE",
     "ModelExchangeError",
     "ModelExchangeSettings",
+    "ModelExchangeSlave",
     "ModelExchangeStepper",
 ]
 
@@ -128,10 +129,8 @@ class ModelExchangeStepper:
         self.fmi3 = description.fmiVersion.startswith("3")
         self.nx = int(description.numberOfContinuousStates)
         self.nz = int(description.numberOfEventIndicators)
-        me = description.modelExchange
-        self._needs_completed = not getattr(me, "completedIntegratorStepNotNeeded", False)
-        if self.fmi3:
-            self._needs_completed = getattr(me, "needsCompletedIntegratorStep", True)
+        # FMPy reads FMI 2.0's completedIntegratorStepNotNeeded into this field too
+        self._needs_completed = bool(description.modelExchange.needsCompletedIntegratorStep)
         self.time = math.nan
         self.events = 0
         self.event_times: list[float] = []
@@ -200,11 +199,15 @@ class ModelExchangeStepper:
         fmu = self.fmu
         if self.fmi3:
             fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
-            fmu.exitInitializationMode()
         else:
             fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
             fmu.enterInitializationMode()
-            fmu.exitInitializationMode()
+        fmu.exitInitializationMode()
+        self.start(start_time)
+
+    def start(self, start_time: float) -> None:
+        """After ``exitInitializationMode`` (the FMU is in event mode): the initial event
+        iteration, continuous-time mode, the solver at ``start_time``."""
         self.time = float(start_time)
         self._event_iteration()
         self.events = 0
@@ -269,3 +272,64 @@ class ModelExchangeStepper:
                 )
         self.time = end
         self.fmu.setTime(end)
+
+
+class ModelExchangeSlave:
+    """A Model Exchange instance that answers the co-simulation calls the tools make, so
+    that every tool takes an ME plant where it takes a CS one.
+
+    ``setupExperiment``/``enterInitializationMode`` record the start time;
+    ``exitInitializationMode`` runs the initial event iteration and starts the solver;
+    ``doStep`` integrates (:meth:`ModelExchangeStepper.do_step`) and returns what FMPy's
+    ``FMU2Slave.doStep`` (nothing) or ``FMU3Slave.doStep`` (the four flags) return. Every other
+    attribute is the ME instance's own (``getReal``/``setReal``, ``getFloat64``, ...).
+    """
+
+    #: Tells the tools that this is not a co-simulation slave (no ``dll`` ``doStep``).
+    model_exchange = True
+
+    def __init__(self, fmu: Any, description: Any, settings: ModelExchangeSettings | None = None):
+        self._fmu = fmu
+        self.stepper = ModelExchangeStepper(fmu, description, settings)
+        self._start = 0.0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._fmu, name)
+
+    def setupExperiment(self, startTime: float = 0.0, **kwargs: Any) -> Any:
+        self._start = float(startTime)
+        return self._fmu.setupExperiment(startTime=startTime, **kwargs)
+
+    def enterInitializationMode(self, *args: Any, **kwargs: Any) -> Any:
+        if self.stepper.fmi3:
+            self._start = float(kwargs.get("startTime", args[1] if len(args) > 1 else 0.0))
+        return self._fmu.enterInitializationMode(*args, **kwargs)
+
+    def exitInitializationMode(self) -> Any:
+        status = self._fmu.exitInitializationMode()
+        self.stepper.start(self._start)
+        return status
+
+    def doStep(
+        self,
+        currentCommunicationPoint: float,
+        communicationStepSize: float,
+        *args: Any,
+        **kwargs: Any,
+    ) -> Any:
+        self.stepper.do_step(currentCommunicationPoint, communicationStepSize)
+        if self.stepper.fmi3:
+            return False, False, False, currentCommunicationPoint + communicationStepSize
+        return None
+
+    def do_step_status(self, t: float, h: float) -> int:
+        """:meth:`doStep` as the loop's raw call returns it: 0 (OK), 3 (error: the message is
+        logged in :attr:`failure`)."""
+        try:
+            self.stepper.do_step(t, h)
+        except Exception as exc:  # the solver or an FMI call failed: the loop reports it
+            self.failure = exc
+            return 3
+        return 0
+
+    failure: Exception | None = None

@@ -71,10 +71,12 @@ class CosimulationError(RunError):
 class CosimulationResult(SignalResult):
     """Recorded signals at every communication point (a structured array) and the FMU log;
     ``output_column`` is the first plant-to-controller signal; ``loop`` is where the loop
-    ran, ``"python"`` or ``"native"`` (:func:`cosimulate`'s ``loop``)."""
+    ran, ``"python"`` or ``"native"`` (:func:`cosimulate`'s ``loop``); ``plant_interface``
+    how the plant ran, ``"cs"`` (co-simulation) or ``"me"`` (model exchange)."""
 
     log: tuple[str, ...] = ()
     loop: str = "python"
+    plant_interface: str = "cs"
 
     def write_csv(self, path: str | Path) -> Path:
         """Write the result with FMPy's ``write_csv``."""
@@ -153,8 +155,10 @@ def cosimulate(
     quantization: float = 0.0,
     drive_scale: float = 1.0,
     loop: str = "auto",
+    plant_interface: str | None = None,
 ) -> CosimulationResult:
-    """Co-simulate the controller FMU with a plant FMU, FMI 2.0 or 3.0 co-simulation each.
+    """Co-simulate the controller FMU with a plant FMU, FMI 2.0 or 3.0 each (the plant
+    through co-simulation or model exchange).
 
     Parameters
     ----------
@@ -193,6 +197,11 @@ def cosimulate(
         both FMUs need native binaries, not PythonFMU's runtime, and a C compiler for the
         first use), ``"python"`` in Python, ``"auto"`` native where it can. Both give
         the same numbers bit for bit; the result's ``loop`` says which ran.
+    plant_interface : {None, "cs", "me"}
+        How the plant runs: ``"cs"`` co-simulation (it integrates itself), ``"me"`` model
+        exchange (CVODE integrates it between the communication points with the input held,
+        :mod:`mtn_fmu.cosim.model_exchange`; the Python loop), ``None`` co-simulation where
+        the plant FMU has it, else model exchange. The result's ``plant_interface`` says which.
 
     Returns
     -------
@@ -216,7 +225,7 @@ def cosimulate(
     log: list[str] = []
     ctrl = load_fmu(Path(controller_fmu), "controller", log, debug_logging)
     try:
-        plant = load_fmu(Path(plant_fmu), "plant", log, debug_logging)
+        plant = load_fmu(Path(plant_fmu), "plant", log, debug_logging, plant_interface)
     except Exception:
         ctrl.instance.freeInstance()
         shutil.rmtree(ctrl.unzipped, ignore_errors=True)
@@ -300,6 +309,7 @@ def cosimulate(
             output_column=columns[2],
             log=tuple(log),
             loop="native" if native else "python",
+            plant_interface=plant.interface,
         )
     finally:
         for fmu in (ctrl, plant):
@@ -318,6 +328,14 @@ LOOPS = ("auto", "python", "native")
 def _choose_loop(loop: str, ctrl: LoadedFmu, plant: LoadedFmu) -> bool:
     """Whether the loop runs natively (``loop`` is one of :data:`LOOPS`)."""
     if loop == "python":
+        return False
+    exchange = [f.path.name for f in (ctrl, plant) if f.interface == "me"]
+    if exchange:  # the C loop steps co-simulation FMUs only; CVODE runs in Python here
+        if loop == "native":
+            raise LoopUnavailableError(
+                f"loop='native' steps co-simulation FMUs only; {', '.join(exchange)} "
+                "run(s) through model exchange (use loop='python' or 'auto')"
+            )
         return False
     python = [f.path.name for f in (ctrl, plant) if f.python]
     if python:
@@ -383,16 +401,31 @@ def _raw(instance: Any, name: str, prototype: Any) -> Callable[..., int]:
 
 
 def _calls(fmu: LoadedFmu) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int]]:
-    """``(get, set, do_step)`` of the loop with FMI 2.0's arguments, for either version."""
+    """``(get, set, do_step)`` of the loop with FMI 2.0's arguments, for either version
+    (through model exchange, ``do_step`` integrates with CVODE in Python)."""
+    inst = fmu.instance
+    if fmu.interface == "me":
+        get, set_, _ = _calls_getset(fmu)
+
+        def integrate(c: int, t: float, h: float, no_set_state: int) -> int:
+            return inst.do_step_status(t, h)
+
+        return get, set_, integrate
+    return _calls_getset(fmu)
+
+
+def _calls_getset(
+    fmu: LoadedFmu,
+) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int]]:
     inst = fmu.instance
     if fmu.version == 2:
         return (
             _raw(inst, "fmi2GetReal", _GET_SET),
             _raw(inst, "fmi2SetReal", _GET_SET),
-            _raw(inst, "fmi2DoStep", _DO_STEP),
+            _raw(inst, "fmi2DoStep", _DO_STEP) if fmu.interface == "cs" else None,
         )
     get3, set3 = _raw(inst, "fmi3GetFloat64", _GET_SET3), _raw(inst, "fmi3SetFloat64", _GET_SET3)
-    step3 = _raw(inst, "fmi3DoStep", _DO_STEP3)
+    step3 = None if fmu.interface == "me" else _raw(inst, "fmi3DoStep", _DO_STEP3)
     flags = (ctypes.c_bool * 3)()
     reached = ctypes.c_double()
     at = ctypes.addressof(flags)
@@ -415,6 +448,9 @@ def _calls(fmu: LoadedFmu) -> tuple[Callable[..., int], Callable[..., int], Call
 def _function_name(fmu: LoadedFmu, call: str) -> str:
     """``fmi2GetReal`` or ``fmi3GetFloat64`` etc. for ``call`` in get, set, doStep."""
     if call == "doStep":
+        if fmu.interface == "me":  # CVODE's integration of the ME plant: say why it failed
+            failure = getattr(fmu.instance, "failure", None)
+            return f"the model-exchange integration ({failure})" if failure else "the ME step"
         return f"fmi{fmu.version}DoStep"
     real = "Real" if fmu.version == 2 else "Float64"
     return f"fmi{fmu.version}{call.capitalize()}{real}"
