@@ -205,7 +205,8 @@ def hydraulic_design_warning(
             options = read_build_options(z.read("modelDescription.xml"))
         ctrl = read_model_description(str(controller))
         plant_md = read_model_description(str(plant))
-        if not options or plant_md.coSimulation is None:
+        interface = plant_md.coSimulation or plant_md.modelExchange
+        if not options or interface is None:
             return None
         structure = ControllerStructure(
             n=int(options["n"]),
@@ -217,7 +218,7 @@ def hydraulic_design_warning(
         spec = controller_spec(structure)
     except Exception:  # not this project's controller, or not an FMU: no warning
         return None
-    identifier = plant_md.coSimulation.modelIdentifier
+    identifier = interface.modelIdentifier
     constants = {f.name for f in dataclasses.fields(HydraulicParameters)}
     parameters = {v.name for v in plant_md.modelVariables if v.causality == "parameter"}
     if identifier == MODEL_IDENTIFIER or constants <= parameters:
