@@ -192,8 +192,10 @@ def test_dead_worker_fails_only_its_run(tmp_path, monkeypatch):
     )
     monkeypatch.setattr(runs_module, "execute_run", _crash_on_run_2)
     result = run_sweep(load_scenario(path), tmp_path / "o", workers=2, progress=False)
-    assert [r["status"] for r in result.rows] == ["ok", "ok", "failed", "ok", "ok"]
-    assert result.rows[2]["message"] == "the worker process died during this run"
+    assert [r["status"] for r in result.rows] == ["ok", "ok", "crashed", "ok", "ok"]
+    assert result.rows[2]["message"].startswith(
+        "the worker process died during this run (it exited with status 3)"
+    )
 
 
 def test_unreachable_scheduler_is_unusable_input(study, tmp_path):

@@ -1,23 +1,40 @@
-"""One run of a study and the executors that run many: in this process, in local worker
-processes (one BLAS thread each; a dead worker fails only its run), or on a Dask cluster.
-``mtn-fmu sweep`` and ``mtn-fmu margins`` run their tasks through :func:`run_tasks`."""
+"""One run of a study and the executors that run many: in supervised local worker
+processes (one BLAS thread each) or on a Dask cluster (each run in a child process of its
+Dask worker). ``mtn-fmu sweep`` and ``mtn-fmu margins`` run their tasks through
+:func:`run_tasks`.
+
+Every run is crash-isolated and timed: a worker killed by a signal (a segfault or
+``abort()`` in an FMU's binary) makes its run ``crashed`` (with the signal's name), a run
+with no result within its timeout (:func:`default_run_timeout`, or ``run_timeout``) is
+killed and recorded ``timeout``; the worker is replaced and the other runs go on. A worker
+ends with its parent, however the parent ends: it is killed by the parent's cleanup on an
+interruption and, on Linux, by ``PR_SET_PDEATHSIG`` even when the parent is killed with
+``SIGKILL``. Each worker's temporary files (the extracted FMUs) are in a directory of its
+own, removed when it ends.
+"""
 
 from __future__ import annotations
 
 import atexit
+import contextlib
+import ctypes
 import dataclasses
 import hashlib
 import json
 import multiprocessing
+import multiprocessing.connection
 import os
+import pickle
 import platform
 import shutil
+import signal
+import subprocess
+import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,20 +50,33 @@ from mtn_fmu.studies.scenario import (
 )
 
 __all__ = [
+    "CRASHED",
     "FAILED",
     "OK",
     "START_METHOD",
+    "STATUSES",
+    "TIMEOUT",
     "RunOutcome",
     "RunTask",
+    "StudyInterrupted",
     "SweepError",
     "SweepRun",
+    "check_run_timeout",
+    "default_run_timeout",
     "execute_run",
+    "execute_run_isolated",
     "execute_run_with_blobs",
+    "run_in_child",
     "run_tasks",
+    "stop_on_signals",
 ]
 
 
-OK, FAILED = "ok", "failed"
+#: A run's status: it ran (``ok``), it stopped with an error of its own (``failed``: the
+#: co-simulation stopped, an FMU refused a value), its worker died (``crashed``: a signal
+#: such as SIGSEGV or SIGABRT), or it had no result within its timeout (``timeout``).
+OK, FAILED, CRASHED, TIMEOUT = "ok", "failed", "crashed", "timeout"
+STATUSES = (OK, FAILED, CRASHED, TIMEOUT)
 
 #: How local worker processes start (``multiprocessing``); ``None``: the platform default.
 START_METHOD: str | None = None
@@ -95,8 +125,8 @@ class RunOutcome:
     worker: str = ""
 
     def __post_init__(self) -> None:
-        if self.status not in (OK, FAILED):
-            raise InputError(f"status must be ok or failed, got {self.status!r}")
+        if self.status not in STATUSES:
+            raise InputError(f"status must be one of {', '.join(STATUSES)}, got {self.status!r}")
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), allow_nan=True)
@@ -182,87 +212,318 @@ def _failure(task: RunTask, message: str) -> RunOutcome:
 
 
 # --------------------------------------------------------------------------------------
-# executors
+# timeouts and signals
+
+#: The wall time one communication step of a study's run should need at the most: the
+#: FMPy master's Python loop over two FMUs (measured: 3e-5 s per step for the C servo plant
+#: and the controller FMU, 1.1e-5 s in the native loop; this leaves a factor of about 3).
+STEP_COST = 1e-4
+#: The default run timeout: ``max(TIMEOUT_FLOOR, TIMEOUT_FACTOR x steps x STEP_COST)``.
+TIMEOUT_FLOOR, TIMEOUT_FACTOR = 60.0, 50.0
 
 
-Sink = Callable[[RunOutcome], None]
+def default_run_timeout(task: RunTask) -> float:
+    """The timeout of a run without ``run_timeout``: ``max(60 s, 50 x the wall time a run
+    of its length should need)``, that time being its communication steps times
+    :data:`STEP_COST` (1e-4 s). A 1 s run of steps of 1e-4 s: 60 s; 20 s of 1e-4 s: 100 s."""
+    return max(TIMEOUT_FLOOR, TIMEOUT_FACTOR * task.scenario.run.steps * STEP_COST)
 
 
-def _run_serial(tasks: Sequence[RunTask], sink: Sink) -> None:
-    for task in tasks:
-        sink(execute_run(task))
+def check_run_timeout(run_timeout: float | None) -> float | None:
+    """``run_timeout`` if it is ``None`` or a finite number of seconds > 0.
 
-
-def _init_worker() -> None:
-    """A local worker: one BLAS thread (as Dask's workers), the processes are the parallelism.
-
-    NumPy's and SciPy's OpenBLAS otherwise keep a pool of threads per process that compete
-    with the other worker (measured: 5-10 % more runs per minute with 2 workers).
+    Raises
+    ------
+    SweepError
+        Otherwise (unusable input).
     """
+    if run_timeout is None:
+        return None
+    if not (isinstance(run_timeout, int | float) and 0 < run_timeout < float("inf")):
+        raise SweepError(f"the run timeout must be a number of seconds > 0, got {run_timeout!r}")
+    return float(run_timeout)
 
+
+class StudyInterrupted(KeyboardInterrupt):
+    """A study stopped by SIGINT or SIGTERM (a ``KeyboardInterrupt``, so that whatever
+    catches that still does): the signal, and once the study has written what it had,
+    ``kept``: a sentence saying what was kept and how to resume."""
+
+    def __init__(self, signum: int, kept: str = "") -> None:
+        super().__init__(_signal_name(signum))
+        self.signum = int(signum)
+        self.kept = kept
+
+    @property
+    def exit_code(self) -> int:
+        """``128 + signal``: 130 for SIGINT, 143 for SIGTERM (the shell's convention)."""
+        return 128 + self.signum
+
+
+def _signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM raise :class:`StudyInterrupted` in the main
+    thread; after the first, both are ignored until the block ends (the study cleans up
+    and writes what it has undisturbed). The previous handlers are restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = (signal.SIGINT, signal.SIGTERM)
+
+    def handler(signum: int, frame: object) -> None:
+        for s in caught:
+            signal.signal(s, signal.SIG_IGN)
+        raise StudyInterrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in caught}
+    try:
+        yield
+    finally:
+        for s, previous in old.items():
+            signal.signal(s, previous)
+
+
+# --------------------------------------------------------------------------------------
+# worker processes
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+_WORKER_PREFIX = "mtn-fmu-worker-"
+
+
+def _die_with_parent(parent: int) -> None:
+    """On Linux, have this process killed (SIGKILL) when its parent ends, however it ends
+    (``prctl(PR_SET_PDEATHSIG)``); end now if the parent is already gone."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _enter_worker(parent: int, tmp: str) -> None:
+    """What a worker process does first: die with its parent; leave SIGINT to the parent
+    (a terminal's Ctrl-C reaches the whole process group), SIGTERM ends it at once; keep
+    its temporary files in ``tmp``; one BLAS thread (the processes are the parallelism:
+    measured 5-10 % more runs per minute with 2 workers)."""
+    _die_with_parent(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    os.environ["TMPDIR"] = tmp
+    tempfile.tempdir = tmp
     threadpool_limits(limits=1)
 
 
-def _run_local(tasks: Sequence[RunTask], workers: int, sink: Sink) -> None:
-    """Worker processes, at most ``2 workers`` runs in flight.
+def _execute_guarded(task: RunTask) -> RunOutcome:
+    try:
+        return execute_run(task)  # looked up at each call (tests replace it)
+    except Exception as exc:  # any error of a run is its outcome, the study goes on
+        return _failure(task, f"{type(exc).__name__}: {exc}")
+
+
+def _worker_main(conn: Any, parent: int, tmp: str) -> None:
+    """A local worker: runs the tasks it receives until it receives ``None``."""
+    _enter_worker(parent, tmp)
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        conn.send(_execute_guarded(task))
+
+
+def _death(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "it stopped answering"
+    if exitcode < 0:
+        return f"killed by {_signal_name(-exitcode)}"
+    return f"it exited with status {exitcode}"
+
+
+def _crashed(task: RunTask, exitcode: int | None, elapsed: float, worker: str) -> RunOutcome:
+    return RunOutcome(
+        task.run.index,
+        CRASHED,
+        (),
+        f"the worker process died during this run ({_death(exitcode)}) after {elapsed:.3g} s "
+        "of wall time; the time it reached is unknown",
+        None,
+        elapsed,
+        worker,
+    )
+
+
+def _timed_out(task: RunTask, timeout: float, worker: str) -> RunOutcome:
+    return RunOutcome(
+        task.run.index,
+        TIMEOUT,
+        (),
+        f"no result within the run timeout of {timeout:g} s: the worker was killed "
+        "(the time it reached is unknown)",
+        None,
+        timeout,
+        worker,
+    )
+
+
+def _remove_stale_worker_dirs() -> None:
+    """Remove the temporary directories of workers whose study was killed (SIGKILL)."""
+    root = Path(tempfile.gettempdir())
+    for path in root.glob(f"{_WORKER_PREFIX}*-*"):
+        pid = path.name[len(_WORKER_PREFIX) :].partition("-")[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(path, ignore_errors=True)
+        except OSError:  # another user's, alive
+            continue
+
+
+class _Worker:
+    """One supervised local worker process, its pipe, and the run it is doing."""
+
+    def __init__(self, ctx: Any) -> None:
+        self.tmp = tempfile.mkdtemp(prefix=f"{_WORKER_PREFIX}{os.getpid()}-")
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(
+            target=_worker_main,
+            args=(child, os.getpid(), self.tmp),
+            daemon=True,
+            name="mtn-fmu-worker",
+        )
+        try:
+            self.process.start()
+        except BaseException:
+            self.conn.close()
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise
+        finally:
+            child.close()
+        self.task: RunTask | None = None
+        self.started = 0.0
+        self.timeout = float("inf")
+        self.closed = False
+
+    @property
+    def name(self) -> str:
+        return f"{platform.node()}:{self.process.pid}"
+
+    def give(self, task: RunTask, timeout: float) -> None:
+        self.conn.send(task)
+        self.task, self.started, self.timeout = task, time.monotonic(), timeout
+
+    def result(self) -> RunOutcome | None:
+        """The outcome it sent, or ``None`` if it died."""
+        try:
+            if self.conn.poll():
+                return self.conn.recv()
+        except (EOFError, OSError, pickle.UnpicklingError):
+            pass
+        return None
+
+    def exitcode(self) -> int | None:
+        """Its exit code once it has ended (``None`` if it does not end within 5 s)."""
+        self.process.join(5.0)
+        return self.process.exitcode
+
+    def close(self, kill: bool) -> None:
+        """End it (asked to, or killed) and remove its temporary directory."""
+        if self.closed:
+            return
+        self.closed = True
+        if not kill and self.process.is_alive():
+            with contextlib.suppress(OSError):
+                self.conn.send(None)
+            self.process.join(5.0)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join()
+        self.conn.close()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+Sink = Callable[[RunOutcome], None]
+Timeouts = Callable[[RunTask], float]
+
+
+def _run_local(tasks: Sequence[RunTask], workers: int, sink: Sink, timeout_of: Timeouts) -> None:
+    """At most ``workers`` supervised worker processes, one run each at a time.
 
     The processes start the platform's default way (``fork`` on Linux up to Python 3.13:
-    no imports to redo, 0.07 s against 1.3 s for ``spawn`` with two workers here).
-
-    A worker that dies (a crash in an FMU's binary) breaks the pool: the runs then in
-    flight are retried one by one in a pool of their own, so only the culprit fails.
+    no imports to redo, 0.07 s against 1.3 s for ``spawn`` with two workers here). A worker
+    that dies or overruns its run's timeout is killed and replaced; its run is ``crashed``
+    or ``timeout``. On any exception (an interruption, a failing ``sink``) every worker is
+    killed before it propagates.
     """
 
     ctx = multiprocessing.get_context(START_METHOD)
+    _remove_stale_worker_dirs()
+    queue = deque(tasks)
+    pool: list[_Worker] = []
+    clean = False
 
-    def harvest(fut: Any, task: RunTask) -> bool:
-        """Sink the run's outcome; False if the pool broke under it."""
+    def start_next(worker: _Worker | None) -> None:
+        if not queue:
+            return
+        if worker is None or not worker.process.is_alive():
+            if worker is not None:
+                pool.remove(worker)
+                worker.close(kill=True)
+            worker = _Worker(ctx)
+            pool.append(worker)
+        task = queue.popleft()
         try:
-            sink(fut.result())
-        except BrokenProcessPool:
-            return False
-        except Exception as exc:  # any error of a run is recorded, the sweep goes on
-            sink(_failure(task, f"{type(exc).__name__}: {exc}"))
-        return True
+            worker.give(task, timeout_of(task))
+        except OSError:  # it died between the check and the send: a fresh one
+            pool.remove(worker)
+            worker.close(kill=True)
+            worker = _Worker(ctx)
+            pool.append(worker)
+            worker.give(task, timeout_of(task))
 
-    queue = list(tasks)
-    broken: list[RunTask] = []
-    while queue:
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker) as pool:
-            in_flight: dict[Any, RunTask] = {}
-            try:
-                intact = True
-                while intact and (queue or in_flight):
-                    while queue and len(in_flight) < 2 * workers:
-                        try:
-                            fut = pool.submit(execute_run, queue[0])
-                        except BrokenProcessPool:
-                            intact = False
-                            break
-                        in_flight[fut] = queue.pop(0)
-                    if intact:
-                        finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
-                    else:  # the pool broke: collect what finished, retry the rest
-                        finished = set(in_flight)
-                    for fut in sorted(finished, key=lambda f: in_flight[f].run.index):
-                        task = in_flight.pop(fut)
-                        if not harvest(fut, task):
-                            intact = False
-                            broken.append(task)
-                if not intact:
-                    wait(in_flight)
-                    for fut, task in sorted(in_flight.items(), key=lambda i: i[1].run.index):
-                        if not harvest(fut, task):
-                            broken.append(task)
-            except BaseException:
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
-    for task in sorted(broken, key=lambda t: t.run.index):  # one at a time, alone
-        with ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker) as pool:
-            fut = pool.submit(execute_run, task)
-            wait([fut])
-            if not harvest(fut, task):
-                sink(_failure(task, "the worker process died during this run"))
+    try:
+        for _ in range(min(workers, len(queue))):
+            start_next(None)
+        while True:
+            busy = [w for w in pool if w.task is not None]
+            if not busy:
+                break
+            wait_for = max(0.0, min(w.started + w.timeout for w in busy) - time.monotonic())
+            handles = [w.conn for w in busy] + [w.process.sentinel for w in busy]
+            ready = set(multiprocessing.connection.wait(handles, timeout=wait_for))
+            for w in busy:
+                task = w.task
+                assert task is not None
+                if w.conn in ready or w.process.sentinel in ready:
+                    outcome = w.result()
+                    if outcome is None:
+                        elapsed = time.monotonic() - w.started
+                        outcome = _crashed(task, w.exitcode(), elapsed, w.name)
+                        pool.remove(w)
+                        w.close(kill=True)
+                elif time.monotonic() >= w.started + w.timeout:
+                    outcome = _timed_out(task, w.timeout, w.name)
+                    pool.remove(w)
+                    w.close(kill=True)
+                else:
+                    continue
+                w.task = None
+                sink(outcome)
+                start_next(None if w.closed else w)
+        clean = True
+    finally:
+        for w in pool:
+            w.close(kill=not clean)
 
 
 def run_tasks(
@@ -271,28 +532,96 @@ def run_tasks(
     *,
     workers: int | None = None,
     scheduler: str | None = None,
+    run_timeout: float | None = None,
 ) -> None:
     """Execute ``tasks`` and hand each :class:`RunOutcome` to ``sink`` as it finishes: on
-    the Dask cluster at ``scheduler``, else in ``workers`` local processes (default: the CPU
-    count), or in this process for one worker or one task. A run's failure, even a crash
-    of its worker, is an outcome; only an interruption (or a failing ``sink``) raises."""
+    the Dask cluster at ``scheduler``, else in ``workers`` local worker processes (default:
+    the CPU count; one for ``workers=1``). Every run has a timeout: ``run_timeout``
+    seconds, default :func:`default_run_timeout`. A run's failure, a crash of its worker,
+    its timeout are outcomes; only an interruption (or a failing ``sink``) raises, after
+    every worker has been ended."""
     workers = workers if workers is not None else (os.cpu_count() or 1)
     if workers < 1:
         raise SweepError(f"workers must be >= 1, got {workers}")
-    if scheduler:
-        _run_dask(tasks, scheduler, sink)
-    elif workers == 1 or len(tasks) <= 1:
-        _run_serial(tasks, sink)
-    else:
-        _run_local(tasks, min(workers, len(tasks)), sink)
+    fixed = check_run_timeout(run_timeout)
 
-
-def _run_dask(tasks: Sequence[RunTask], scheduler: str, sink: Sink) -> None:
-    """On a ``dask.distributed`` cluster: the FMUs are scattered once as bytes."""
-    from distributed import Client, as_completed
+    def timeout_of(task: RunTask) -> float:
+        return fixed if fixed is not None else default_run_timeout(task)
 
     if not tasks:
         return
+    if scheduler:
+        _run_dask(tasks, scheduler, sink, timeout_of)
+    else:
+        _run_local(tasks, min(workers, len(tasks)), sink, timeout_of)
+
+
+# --------------------------------------------------------------------------------------
+# Dask: each run in a child process of its worker
+
+
+def _child_main() -> None:
+    """A run's child process on a Dask worker: ``argv`` = parent pid, its directory (with
+    ``task.pickle``); writes ``outcome.json`` there."""
+    parent, tmp = int(sys.argv[1]), sys.argv[2]
+    _enter_worker(parent, tmp)
+    task = pickle.loads((Path(tmp) / "task.pickle").read_bytes())
+    outcome = _execute_guarded(task)
+    part = Path(tmp) / "outcome.part"
+    part.write_text(outcome.to_json(), "utf-8")
+    os.replace(part, Path(tmp) / "outcome.json")
+
+
+def run_in_child(task: RunTask, timeout: float) -> RunOutcome:
+    """:func:`execute_run` in a child process of this one (a new interpreter), killed after
+    ``timeout`` seconds: its crash or hang is the run's outcome, this process lives on."""
+    tmp = Path(tempfile.mkdtemp(prefix=f"{_WORKER_PREFIX}{os.getpid()}-"))
+    try:
+        (tmp / "task.pickle").write_bytes(pickle.dumps(task))
+        code = "from mtn_fmu.studies.runs import _child_main; _child_main()"
+        t0 = time.monotonic()
+        proc = subprocess.Popen(
+            [sys.executable, "-c", code, str(os.getpid()), str(tmp)], stdin=subprocess.DEVNULL
+        )
+        worker = f"{platform.node()}:{proc.pid}"
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            return _timed_out(task, timeout, worker)
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        result = tmp / "outcome.json"
+        if proc.returncode == 0 and result.is_file():
+            return RunOutcome.from_json(result.read_text("utf-8"))
+        return _crashed(task, proc.returncode, time.monotonic() - t0, worker)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def execute_run_isolated(
+    task: RunTask, controller: bytes, plant: bytes, timeout: float
+) -> RunOutcome:
+    """On a Dask worker: the FMUs from bytes, the run in a child process of its own
+    (:func:`run_in_child`), so that a crashing FMU never takes the worker down (nor Dask's
+    retries on other workers, nor the runs the worker holds)."""
+    local = dataclasses.replace(
+        task,
+        controller_fmu=_materialize(controller, Path(task.controller_fmu).name),
+        plant_fmu=_materialize(plant, Path(task.plant_fmu).name),
+    )
+    return run_in_child(local, timeout)
+
+
+def _run_dask(tasks: Sequence[RunTask], scheduler: str, sink: Sink, timeout_of: Timeouts) -> None:
+    """On a ``dask.distributed`` cluster: the FMUs are scattered once as bytes; each run in
+    a child process of its worker, not retried (``retries=0``). A run Dask itself loses
+    (its worker lost for another reason) is ``crashed``: the next invocation redoes it."""
+    from distributed import Client, as_completed
+
     try:
         client = Client(scheduler)  # waits distributed.comm.timeouts.connect (Dask config)
     except OSError as exc:  # refused, unreachable, timed out
@@ -305,7 +634,13 @@ def _run_dask(tasks: Sequence[RunTask], scheduler: str, sink: Sink) -> None:
         }
         futures = {
             client.submit(
-                execute_run_with_blobs, task, blobs["controller"], blobs["plant"], pure=False
+                execute_run_isolated,
+                task,
+                blobs["controller"],
+                blobs["plant"],
+                timeout_of(task),
+                pure=False,
+                retries=0,
             ): task
             for task in tasks
         }
@@ -313,9 +648,12 @@ def _run_dask(tasks: Sequence[RunTask], scheduler: str, sink: Sink) -> None:
             for fut in as_completed(futures):
                 task = futures[fut]
                 try:
-                    sink(fut.result())
-                except Exception as exc:  # e.g. KilledWorker: recorded, the sweep goes on
-                    sink(_failure(task, f"{type(exc).__name__}: {exc}"))
+                    outcome = fut.result()
+                except Exception as exc:  # e.g. KilledWorker: recorded, the study goes on
+                    outcome = RunOutcome(
+                        task.run.index, CRASHED, (), f"lost by Dask: {type(exc).__name__}: {exc}"
+                    )
+                sink(outcome)
         except BaseException:
             client.cancel(list(futures))
             raise

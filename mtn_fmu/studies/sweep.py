@@ -13,10 +13,20 @@ and writes into its output directory:
 * ``summary.md``, ``metrics.png`` (metric distributions), ``worst.png`` (the worst runs),
   ``parameters.png`` (each metric against each swept parameter).
 
-A run that fails (the co-simulation stops, a parameter is refused, a worker dies) is a row
-with ``status = failed`` and its message; the sweep goes on. Running the same sweep again
-into the same directory resumes it: runs already in ``runs.jsonl`` are not redone.
-The table does not depend on where or in which order the runs ran.
+A run that fails (the co-simulation stops, a parameter is refused) is a row with
+``status = failed`` and its message; one whose worker dies (a signal: ``crashed``) or
+that has no result within its timeout (``timeout``) too; the sweep goes on
+(:mod:`mtn_fmu.studies.runs`). Running the same sweep again into the same directory resumes
+it: runs already in ``runs.jsonl`` are not redone, except the ``crashed`` and ``timeout``
+ones (and the ``failed`` ones with ``retry_failed``). The table does not depend on where or
+in which order the runs ran.
+
+Every file is written atomically (:mod:`mtn_fmu.outputs`), the journal a whole line at a
+time; the output directory is locked for the run (a second sweep into it refuses); the
+previous ``summary.md``, table and plots are removed when a run starts, so that a run that
+fails or is interrupted never leaves an earlier verdict behind. Interrupted (SIGINT,
+SIGTERM: :class:`~mtn_fmu.studies.runs.StudyInterrupted`), the sweep writes the table and
+the summary of the runs done so far before it stops.
 """
 
 from __future__ import annotations
@@ -25,11 +35,13 @@ import csv
 import dataclasses
 import hashlib
 import itertools
-import json
 import math
 import os
+import shutil
+import signal
+import tempfile
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,14 +50,19 @@ import numpy as np
 from fmpy import read_model_description
 from tqdm import tqdm
 
+from mtn_fmu.outputs import OutputLock, atomic_write, atomic_write_text, remove_outputs
 from mtn_fmu.plotting import subplots
+from mtn_fmu.studies.journal import Journal
 from mtn_fmu.studies.runs import (
-    FAILED,
+    CRASHED,
     OK,
+    TIMEOUT,
     RunOutcome,
     RunTask,
+    StudyInterrupted,
     SweepError,
     SweepRun,
+    check_run_timeout,
     run_tasks,
 )
 from mtn_fmu.studies.scenario import (
@@ -85,6 +102,8 @@ class SweepResult:
     wall_time: float
     rows: tuple[dict[str, Any], ...]
     columns: tuple[str, ...]
+    crashed: int = 0  #: of ``failed``: the worker died (a signal)
+    timed_out: int = 0  #: of ``failed``: no result within the run timeout
 
     @property
     def complete(self) -> bool:
@@ -101,9 +120,15 @@ class SweepResult:
 
     def headline(self) -> str:
         state = "complete" if self.complete else f"incomplete ({self.total - self.done} to go)"
+        how = ", ".join(
+            f"{n} {what}"
+            for n, what in ((self.crashed, "crashed"), (self.timed_out, "timeout"))
+            if n
+        )
         return (
-            f"{self.done} of {self.total} runs done, {state}: {self.failed} failed, "
-            f"{self.violated} outside the thresholds; {self.new_runs} run(s) now in "
+            f"{self.done} of {self.total} runs done, {state}: {self.failed} failed"
+            f"{f' ({how})' if how else ''}, {self.violated} outside the thresholds; "
+            f"{self.new_runs} run(s) now in "
             f"{self.wall_time:.1f} s ({self.runs_per_minute:.1f} runs/min)"
         )
 
@@ -230,42 +255,6 @@ def _fingerprint(scenario: Scenario, runs: Sequence[SweepRun]) -> str:
     return hashlib.sha256(repr((core, runs)).encode()).hexdigest()
 
 
-def _open_journal(
-    out: Path, fingerprint: str, manifest: dict[str, Any], overwrite: bool
-) -> dict[int, RunOutcome]:
-    """The finished runs of an earlier invocation of the same sweep (empty if none)."""
-    meta, journal = out / "sweep.json", out / "runs.jsonl"
-    if overwrite:
-        journal.unlink(missing_ok=True)
-        meta.unlink(missing_ok=True)
-    if meta.is_file():
-        try:
-            old = json.loads(meta.read_text("utf-8")).get("fingerprint")
-        except json.JSONDecodeError:
-            old = None
-        if old != fingerprint:
-            raise SweepError(
-                f"{out} holds the results of another sweep (different scenario, parameters "
-                "or runs); pass --overwrite to start afresh or choose another --output-dir"
-            )
-    else:
-        journal.unlink(missing_ok=True)
-        meta.write_text(json.dumps({**manifest, "fingerprint": fingerprint}, indent=1), "utf-8")
-    done: dict[int, RunOutcome] = {}
-    if journal.is_file():
-        for line in journal.read_text("utf-8").splitlines():
-            try:
-                outcome = RunOutcome.from_json(line)
-            except (json.JSONDecodeError, KeyError, TypeError, ValueError):
-                continue  # a line cut short by an interruption: that run is redone
-            done[outcome.index] = outcome
-        # keep only whole lines, so that what is appended next starts a line of its own
-        tmp = journal.with_suffix(".part")
-        tmp.write_text("".join(o.to_json() + "\n" for o in done.values()), "utf-8")
-        os.replace(tmp, journal)
-    return done
-
-
 def _table(
     scenario: Scenario,
     runs: Sequence[SweepRun],
@@ -303,13 +292,11 @@ def _cell(value: Any) -> str:
 
 
 def _write_table(path: Path, columns: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> None:
-    tmp = path.with_suffix(".part")
-    with tmp.open("w", newline="", encoding="utf-8") as f:
+    with atomic_write(path, "w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(columns)
         for row in rows:
             writer.writerow([_cell(row.get(c, "")) for c in columns])
-    os.replace(tmp, path)
 
 
 def _stats(values: Sequence[float]) -> str:
@@ -324,7 +311,7 @@ def _worst(rows: Sequence[Mapping[str, Any]], count: int) -> list[Mapping[str, A
 
     def badness(row: Mapping[str, Any]) -> tuple[int, float]:
         rmse = row["RMSE"]
-        return (row["status"] == FAILED, rmse if math.isfinite(rmse) else math.inf)
+        return (row["status"] != OK, rmse if math.isfinite(rmse) else math.inf)
 
     return sorted(rows, key=badness, reverse=True)[:count]
 
@@ -425,6 +412,27 @@ def _plots(
 # --------------------------------------------------------------------------------------
 
 
+#: The reports a run writes at its end, removed when it starts.
+REPORTS = ("results.csv", "summary.md", "metrics.png", "worst.png", "parameters.png")
+
+
+def _write_plots(
+    out: Path, scenario: Scenario, rows: Sequence[Mapping[str, Any]], names: Sequence[str]
+) -> list[Path]:
+    """:func:`_plots` drawn in a staging directory beside the outputs, each file then
+    renamed into place (atomic: never a half-written PNG under its name)."""
+    stage = Path(tempfile.mkdtemp(prefix=".plots-", dir=out))
+    try:
+        drawn = _plots(stage, scenario, rows, names)
+        placed = []
+        for path in drawn:
+            os.replace(path, out / path.name)
+            placed.append(out / path.name)
+        return placed
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
 def run_sweep(
     scenario: Scenario,
     output_dir: str | Path | None = None,
@@ -436,6 +444,9 @@ def run_sweep(
     overwrite: bool = False,
     check_thresholds: bool = True,
     plots: bool = True,
+    run_timeout: float | None = None,
+    retry_failed: bool = False,
+    note: Callable[[str], None] | None = None,
 ) -> SweepResult:
     """Run (or resume) the scenario's ``[sweep]`` study.
 
@@ -446,9 +457,9 @@ def run_sweep(
     output_dir : path, optional
         Results and the resume journal; default ``out/sweep/<scenario name>``. Holding the
         results of the same sweep, it is resumed; of another one, :class:`SweepError`.
+        Locked for the run: another run into it raises :class:`~mtn_fmu.errors.InputError`.
     workers : int, optional
-        Local worker processes (default: the CPU count); ``1`` runs in this process.
-        Ignored with ``scheduler``.
+        Local worker processes (default: the CPU count). Ignored with ``scheduler``.
     scheduler : str, optional
         Address of a ``dask.distributed`` scheduler to run on instead.
     max_runs : int, optional
@@ -461,6 +472,14 @@ def run_sweep(
         Judge each run by the scenario's ``[thresholds]`` (column ``thresholds``).
     plots : bool
         Write the summary plots.
+    run_timeout : float, optional
+        Seconds a run may take before it is killed (``timeout``); default
+        :func:`mtn_fmu.studies.runs.default_run_timeout`.
+    retry_failed : bool
+        Redo the runs the journal records ``failed`` (``crashed`` and ``timeout`` ones are
+        always redone).
+    note : callable, optional
+        Called with a sentence when runs of the journal are redone.
 
     Returns
     -------
@@ -468,8 +487,15 @@ def run_sweep(
 
     Raises
     ------
-    SweepError, mtn_fmu.studies.scenario.ScenarioError
-        Unusable input: no ``[sweep]``, an unknown swept variable, another sweep's output.
+    SweepError, mtn_fmu.studies.scenario.ScenarioError, mtn_fmu.errors.InputError
+        Unusable input: no ``[sweep]``, an unknown swept variable, another sweep's output,
+        an output directory that is not writable or is in use by another run.
+    StudyInterrupted
+        SIGINT (``KeyboardInterrupt``) or SIGTERM (within
+        :func:`~mtn_fmu.studies.runs.stop_on_signals`): after the journal, the table and
+        the summary of the runs done so far were written; ``kept`` says so.
+    mtn_fmu.outputs.OutputError
+        An output could not be written (a full disk).
     """
 
     if scenario.sweep is None:
@@ -479,8 +505,41 @@ def run_sweep(
     workers = workers if workers is not None else (os.cpu_count() or 1)
     if workers < 1:
         raise SweepError(f"workers must be >= 1, got {workers}")
+    check_run_timeout(run_timeout)
     out = Path(output_dir or Path("out/sweep") / scenario.name)
-    out.mkdir(parents=True, exist_ok=True)
+    with OutputLock(out):  # checks that it is writable first
+        return _locked_sweep(
+            scenario,
+            out,
+            workers=workers,
+            scheduler=scheduler,
+            max_runs=max_runs,
+            progress=progress,
+            overwrite=overwrite,
+            check_thresholds=check_thresholds,
+            plots=plots,
+            run_timeout=run_timeout,
+            retry_failed=retry_failed,
+            note=note,
+        )
+
+
+def _locked_sweep(
+    scenario: Scenario,
+    out: Path,
+    *,
+    workers: int,
+    scheduler: str | None,
+    max_runs: int | None,
+    progress: bool,
+    overwrite: bool,
+    check_thresholds: bool,
+    plots: bool,
+    run_timeout: float | None,
+    retry_failed: bool,
+    note: Callable[[str], None] | None,
+) -> SweepResult:
+    assert scenario.sweep is not None
     controller, plant = resolve_fmus(scenario, FmuBuilder(out / "fmus"))
     nominal = nominal_values(scenario, controller, plant)
     runs = expand_runs(scenario, nominal)
@@ -492,38 +551,45 @@ def run_sweep(
         "nominal": nominal,
         "runs": [dict(r.values) for r in runs],
     }
-    done = _open_journal(out, _fingerprint(scenario, runs), manifest, overwrite)
-    pending = [r for r in runs if r.index not in done]
-    if max_runs is not None:
-        pending = pending[:max_runs]
-    tasks = [RunTask(apply_run(scenario, r), r, str(controller), str(plant)) for r in pending]
-
-    bar = tqdm(
-        total=len(runs),
-        initial=len(done),
-        unit="run",
-        desc=scenario.name,
-        disable=None if progress else True,
-        dynamic_ncols=True,
+    journal = Journal(out, "sweep.json", "sweep")
+    done = journal.open(
+        _fingerprint(scenario, runs), manifest, overwrite=overwrite, retry_failed=retry_failed
     )
-    new = 0
-    t0 = time.perf_counter()
-    with (out / "runs.jsonl").open("a", encoding="utf-8") as journal:
+    with journal:
+        if journal.redo and note is not None:
+            note(journal.redo_note())
+        remove_outputs(*(out / name for name in REPORTS))  # no stale verdict survives
+        pending = [r for r in runs if r.index not in done]
+        if max_runs is not None:
+            pending = pending[:max_runs]
+        tasks = [RunTask(apply_run(scenario, r), r, str(controller), str(plant)) for r in pending]
+
+        bar = tqdm(
+            total=len(runs),
+            initial=len(done),
+            unit="run",
+            desc=scenario.name,
+            disable=None if progress else True,
+            dynamic_ncols=True,
+        )
+        new = 0
+        t0 = time.perf_counter()
 
         def sink(outcome: RunOutcome) -> None:
             nonlocal new
-            journal.write(outcome.to_json() + "\n")
-            journal.flush()
-            os.fsync(journal.fileno())
+            journal.append(outcome)
             done[outcome.index] = outcome
             new += 1
             bar.update(1)
-            failed = sum(o.status == FAILED for o in done.values())
+            failed = sum(o.status != OK for o in done.values())
             if failed:
                 bar.set_postfix(failed=failed)
 
+        interrupted: KeyboardInterrupt | None = None
         try:
-            run_tasks(tasks, sink, workers=workers, scheduler=scheduler)
+            run_tasks(tasks, sink, workers=workers, scheduler=scheduler, run_timeout=run_timeout)
+        except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM through stop_on_signals
+            interrupted = exc
         finally:
             bar.close()
             wall = time.perf_counter() - t0
@@ -533,13 +599,23 @@ def run_sweep(
                 output_dir=out,
                 total=len(runs),
                 done=len(rows),
-                failed=sum(r["status"] == FAILED for r in rows),
+                failed=sum(r["status"] != OK for r in rows),
                 violated=sum(r["thresholds"].startswith("violated") for r in rows),
                 new_runs=new,
                 wall_time=wall,
                 rows=tuple(rows),
                 columns=columns,
+                crashed=sum(r["status"] == CRASHED for r in rows),
+                timed_out=sum(r["status"] == TIMEOUT for r in rows),
             )
-            figures = _plots(out, scenario, rows, names) if plots else []
-            (out / "summary.md").write_text(_summary(scenario, result, names, figures), "utf-8")
+            figures = _write_plots(out, scenario, rows, names) if plots else []
+            atomic_write_text(out / "summary.md", _summary(scenario, result, names, figures))
+    if interrupted is not None:
+        signum = getattr(interrupted, "signum", signal.SIGINT)
+        raise StudyInterrupted(
+            signum,
+            f"interrupted ({signal.Signals(signum).name}): {result.done} of {result.total} "
+            f"runs kept in {journal.path}, results.csv and summary.md written for them; "
+            "run the same command again to resume",
+        ) from None
     return result
