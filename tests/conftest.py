@@ -46,6 +46,7 @@ LAYER_OF_MODULE = {
     "test_native_loop": "cosim",
     "test_toolchains": "cosim",
     "test_examples": "studies",
+    "test_faults": "studies",
     "test_margins": "studies",
     "test_paper_regression": "studies",
     "test_regress": "studies",

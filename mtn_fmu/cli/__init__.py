@@ -218,6 +218,18 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--max-runs", type=int, default=None, help="stop after N new runs")
     w.add_argument("--overwrite", action="store_true", help="discard earlier results")
     w.add_argument("--no-progress", action="store_true", help="no progress bar")
+    w.add_argument(
+        "--run-timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="kill a run after this long (status timeout); default max(60 s, 50 x steps x 1e-4 s)",
+    )
+    w.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="also redo the runs recorded failed (crashed and timeout runs are always redone)",
+    )
     w.set_defaults(func=cmd_sweep)
 
     g = sub.add_parser(
@@ -245,6 +257,14 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
     g.add_argument("--output-dir", type=Path, default=Path("out/margins"))
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.add_argument(
+        "--run-timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="kill a run after this long (it then misses its targets); default max(60 s, "
+        "50 x steps x 1e-4 s)",
+    )
     g.add_argument(
         "--parameters",
         type=Path,

@@ -44,6 +44,7 @@ from mtn_fmu.studies.margins import (
     tuned_study,
 )
 from mtn_fmu.studies.regress import run_regression
+from mtn_fmu.studies.runs import StudyInterrupted, stop_on_signals
 from mtn_fmu.studies.scenario import Connections, load_scenario
 from mtn_fmu.studies.sweep import run_sweep
 from plant_models.c_plants import build_example_plants
@@ -317,19 +318,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         scenario = scenario.with_changes(stop_time=args.stop_time)
         print("note: thresholds not checked, --stop-time changes the run", file=sys.stderr)
     try:
-        result = run_sweep(
-            scenario,
-            args.output_dir,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            max_runs=args.max_runs,
-            progress=not args.no_progress,
-            overwrite=args.overwrite,
-            check_thresholds=args.stop_time is None,
-        )
-    except KeyboardInterrupt:
-        print("mtn-fmu sweep: interrupted; run the same command again to resume", file=sys.stderr)
-        return EXIT_FAILED
+        with stop_on_signals():
+            result = run_sweep(
+                scenario,
+                args.output_dir,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                max_runs=args.max_runs,
+                progress=not args.no_progress,
+                overwrite=args.overwrite,
+                check_thresholds=args.stop_time is None,
+                run_timeout=args.run_timeout,
+                retry_failed=args.retry_failed,
+                note=lambda text: print(f"mtn-fmu sweep: {text}", file=sys.stderr),
+            )
+    except KeyboardInterrupt as exc:  # SIGINT, SIGTERM: one line, what was kept, exit 130/143
+        return _interrupted("sweep", exc)
     print(result.headline())
     print(f"table: {result.table_path}; summary: {result.output_dir / 'summary.md'}")
     if result.failed or result.violated:
@@ -342,6 +346,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
         return EXIT_INCOMPLETE
     return EXIT_OK
+
+
+def _interrupted(command: str, exc: KeyboardInterrupt) -> int:
+    """The one line of a study stopped by SIGINT or SIGTERM; its exit code (128 + signal)."""
+    if isinstance(exc, StudyInterrupted):
+        kept = exc.kept or "interrupted before any run was kept"
+        print(f"mtn-fmu {command}: {kept}", file=sys.stderr)
+        return exc.exit_code
+    print(f"mtn-fmu {command}: interrupted; run the same command again", file=sys.stderr)
+    return 130
 
 
 def _parameters_file(path: Path | None, structure):
@@ -455,6 +469,8 @@ def _margins_tuned(args: argparse.Namespace) -> int:
             output_dir=args.output_dir,
             progress=not args.no_progress,
             title=f"{args.parameters.name}: {controller.name} on {plant.name}",
+            run_timeout=args.run_timeout,
+            note=_margins_note,
         )
     return _margins_report(result, args.output_dir)
 
@@ -467,7 +483,20 @@ def _margins_report(result: MarginsResult, output_dir: Path) -> int:
     return EXIT_OK if result.passed else EXIT_FAILED
 
 
+def _margins_note(text: str) -> None:
+    print(f"mtn-fmu margins: {text}", file=sys.stderr)
+
+
 def cmd_margins(args: argparse.Namespace) -> int:
+    """``mtn-fmu margins``; SIGINT and SIGTERM: the runs done kept, one line, 130/143."""
+    try:
+        with stop_on_signals():
+            return _cmd_margins(args)
+    except KeyboardInterrupt as exc:
+        return _interrupted("margins", exc)
+
+
+def _cmd_margins(args: argparse.Namespace) -> int:
     if args.parameters is not None:
         return _margins_tuned(args)
     chosen = preset(args.preset)
@@ -515,6 +544,8 @@ def cmd_margins(args: argparse.Namespace) -> int:
             output_dir=args.output_dir,
             progress=not args.no_progress,
             title=f"preset {chosen.name}, {controller.name} on {plant.name}",
+            run_timeout=args.run_timeout,
+            note=_margins_note,
         )
     return _margins_report(result, args.output_dir)
 

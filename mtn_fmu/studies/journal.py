@@ -55,6 +55,8 @@ class Journal:
         self._fd: int | None = None
         #: the runs of the journal that :meth:`open` dropped to be redone, by status
         self.redo: dict[str, int] = {}
+        #: whether :meth:`open` discarded another study's journal (``restart_other``)
+        self.restarted = False
 
     def open(
         self,
@@ -63,24 +65,26 @@ class Journal:
         *,
         overwrite: bool = False,
         retry_failed: bool = False,
+        restart_other: bool = False,
     ) -> dict[int, RunOutcome]:
         """The finished runs of an earlier invocation of the same study (empty if none),
         without those to redo; then open the journal for :meth:`append`.
 
+        ``overwrite`` discards any earlier journal; ``restart_other`` discards another
+        study's (sets :attr:`restarted`) instead of refusing it.
+
         Raises
         ------
         SweepError
-            The directory holds another study's journal (different fingerprint).
+            The directory holds another study's journal (different fingerprint) and
+            neither ``overwrite`` nor ``restart_other`` is set.
         """
-        if overwrite:
+        if overwrite or (restart_other and self._fingerprint() not in (None, fingerprint)):
+            self.restarted = not overwrite
             self.path.unlink(missing_ok=True)
             self.meta.unlink(missing_ok=True)
         if self.meta.is_file():
-            try:
-                old = json.loads(self.meta.read_text("utf-8")).get("fingerprint")
-            except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
-                old = None
-            if old != fingerprint:
+            if self._fingerprint() != fingerprint:
                 raise SweepError(
                     f"{self.directory} holds the results of another {self.what} (different "
                     "inputs or runs); pass --overwrite to start afresh or choose another "
@@ -100,6 +104,15 @@ class Journal:
             atomic_write_text(self.path, "".join(o.to_json() + "\n" for o in done.values()))
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         return done
+
+    def _fingerprint(self) -> str | None:
+        """The fingerprint in the description file; ``""`` if unreadable, ``None`` if none."""
+        if not self.meta.is_file():
+            return None
+        try:
+            return str(json.loads(self.meta.read_text("utf-8")).get("fingerprint", ""))
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+            return ""
 
     def _read(self) -> dict[int, RunOutcome]:
         done: dict[int, RunOutcome] = {}

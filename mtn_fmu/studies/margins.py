@@ -21,19 +21,30 @@ Each run gives the metrics of :func:`mtn_fmu.studies.scenario.scenario_metrics` 
 mean error and ``u`` ripple over the second half, peak ``|u|``) or the time at which it
 stopped (diverged), and is judged by :class:`MarginTargets` against the nominal run of its
 scenario. The runs go through the sweep machinery (:func:`mtn_fmu.studies.sweep.run_tasks`: local
-worker processes or a Dask cluster). Written to the output directory: ``margins.csv``
+worker processes or a Dask cluster; a run whose worker crashes or that overruns its timeout
+misses its targets, the others go on). Written to the output directory: ``margins.csv``
 (every run), ``margins.md`` (the summary by group and scenario, then every failing run)
-and ``margins.png``.
+and ``margins.png``, atomically; the previous ones are removed when a study starts.
+
+The output directory is locked for the study (a second one into it refuses) and keeps a
+journal (``margins.json``, ``runs.jsonl``, :class:`mtn_fmu.studies.journal.Journal`): the
+same study again resumes, redoing only the runs not done (and those that crashed or timed
+out); another study there starts afresh. Interrupted (SIGINT, SIGTERM), the study writes
+``margins.csv`` of the runs done and a ``margins.md`` saying it is incomplete, no verdict.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import hashlib
 import math
 import os
 import re
+import signal
 import time
-from collections.abc import Mapping, Sequence
+import zipfile
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,10 +54,12 @@ from fmpy import read_model_description
 from tqdm import tqdm
 
 from mtn_fmu.errors import InputError
+from mtn_fmu.outputs import OutputLock, atomic_write_text, remove_outputs
 from mtn_fmu.paper import Scenario as StudyScenario
 from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.parameters import ParameterValue
 from mtn_fmu.reference import SineReference, StepReference
+from mtn_fmu.studies.journal import Journal
 from mtn_fmu.studies.margins_records import (
     GROUPS,
     MarginCase,
@@ -61,7 +74,15 @@ from mtn_fmu.studies.margins_report import (
     _summary,
     _write_csv,
 )
-from mtn_fmu.studies.runs import RunOutcome, RunTask, SweepRun, execute_run, run_tasks
+from mtn_fmu.studies.runs import (
+    FAILED,
+    RunOutcome,
+    RunTask,
+    StudyInterrupted,
+    SweepRun,
+    check_run_timeout,
+    run_tasks,
+)
 from mtn_fmu.studies.scenario import (
     Connections,
     FmuSetup,
@@ -196,6 +217,8 @@ def run_margins(
     output_dir: str | Path | None = None,
     progress: bool = False,
     title: str = "",
+    run_timeout: float | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> MarginsResult:
     """Run the study and judge every run.
 
@@ -218,21 +241,33 @@ def run_margins(
     workers, scheduler : int, str, optional
         As :func:`mtn_fmu.studies.sweep.run_tasks`.
     output_dir : path, optional
-        Where ``margins.csv``, ``margins.md`` and ``margins.png`` go (none if ``None``).
+        Where ``margins.csv``, ``margins.md`` and ``margins.png`` go, and the journal that
+        lets the same study resume (none if ``None``). Locked for the study.
     progress : bool
         A progress bar (``tqdm``).
     title : str
         The heading of ``margins.md``.
+    run_timeout : float, optional
+        Seconds a run may take before it is killed (it then misses its targets); default
+        :func:`mtn_fmu.studies.runs.default_run_timeout`.
+    note : callable, optional
+        Called with a sentence when the journal's runs are redone or another study's
+        journal is discarded.
 
     Raises
     ------
     ValueError, mtn_fmu.cosim.FmuLoadError
         An FMU is missing or unusable, a name is unknown (raised by the nominal run, before
         the study).
+    mtn_fmu.errors.InputError
+        The output directory is not writable or is in use by another run.
+    StudyInterrupted
+        SIGINT or SIGTERM, after the runs done were written (``kept`` says where).
     """
 
     spec = spec or MarginSpec()
     targets = targets or MarginTargets()
+    check_run_timeout(run_timeout)
     controller_fmu, plant_fmu = Path(controller_fmu), Path(plant_fmu)
     for path in (controller_fmu, plant_fmu):
         if not path.is_file():
@@ -269,39 +304,146 @@ def run_margins(
             run = SweepRun(index, (("case", index),))
             tasks.append(RunTask(scenario, run, str(controller_fmu), str(plant_fmu)))
             index += 1
-    # the nominal runs first, in this process: an unusable FMU or name raises here
+    with contextlib.ExitStack() as stack:
+        journal = None
+        outcomes: dict[int, RunOutcome] = {}
+        if output_dir is not None:
+            out = Path(output_dir)
+            stack.enter_context(OutputLock(out))  # checks that it is writable first
+            journal = Journal(out, "margins.json", "margins study")
+            fingerprint = _fingerprint(tasks, controller_fmu, plant_fmu)
+            manifest = {"controller": str(controller_fmu), "plant": str(plant_fmu), "title": title}
+            outcomes = journal.open(fingerprint, manifest, restart_other=True)
+            stack.enter_context(journal)
+            if note is not None and journal.restarted:
+                note(f"{out} held another margins study's journal: starting afresh")
+            if note is not None and journal.redo:
+                note(journal.redo_note())
+            remove_outputs(*(out / name for name in REPORTS))  # no stale verdict survives
+        return _run_study(
+            tasks,
+            cases,
+            list(bases),
+            outcomes,
+            journal,
+            spec=spec,
+            targets=targets,
+            workers=workers,
+            scheduler=scheduler,
+            run_timeout=run_timeout,
+            progress=progress,
+            title=title,
+        )
+
+
+#: The reports of a study, removed when one starts.
+REPORTS = ("margins.csv", "margins.md", "margins.png")
+
+
+def _fmu_digest(path: Path) -> str:
+    """What an FMU is, for the journal: its files' contents, without what a rebuild of the
+    same sources changes (the zip's dates, the model description's date and GUID)."""
+    h = hashlib.sha256()
+    try:
+        with zipfile.ZipFile(path) as z:
+            for name in sorted(z.namelist()):
+                data = z.read(name)
+                if name == "modelDescription.xml":
+                    data = re.sub(
+                        rb'\s(generationDateAndTime|guid|instantiationToken)="[^"]*"', b"", data
+                    )
+                h.update(name.encode() + b"\0" + data + b"\0")
+    except (OSError, zipfile.BadZipFile):
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _fingerprint(tasks: Sequence[RunTask], controller: Path, plant: Path) -> str:
+    """The study's runs, the FMUs by content (a rebuild into another directory resumes)."""
+    text = repr([(t.run, t.scenario) for t in tasks])
+    for path in (controller, plant):
+        text = text.replace(repr(path), _fmu_digest(path)).replace(str(path), "")
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _run_study(
+    tasks: Sequence[RunTask],
+    cases: Sequence[MarginCase],
+    scenarios: Sequence[str],
+    outcomes: dict[int, RunOutcome],
+    journal: Journal | None,
+    *,
+    spec: MarginSpec,
+    targets: MarginTargets,
+    workers: int | None,
+    scheduler: str | None,
+    run_timeout: float | None,
+    progress: bool,
+    title: str,
+) -> MarginsResult:
+    """Run the tasks not in ``outcomes`` (the nominal ones first), judge, write."""
     t0 = time.perf_counter()
-    outcomes: dict[int, RunOutcome] = {}
-    first = len(bases)
-    for task in tasks[:first]:
-        outcome = execute_run(task)
-        if outcome.status != "ok" and outcome.stopped_at is None:
-            raise InputError(
-                f"margins: the nominal {task.scenario.name} run failed: {outcome.message}"
-            )
-        outcomes[outcome.index] = outcome
-    bar = tqdm(total=len(tasks), initial=first, unit="run", disable=None if progress else True)
+    first = len(scenarios)
+    bar = tqdm(
+        total=len(tasks), initial=len(outcomes), unit="run", disable=None if progress else True
+    )
 
     def sink(outcome: RunOutcome) -> None:
+        if journal is not None:
+            journal.append(outcome)
         outcomes[outcome.index] = outcome
         bar.update(1)
 
+    def todo(part: Sequence[RunTask]) -> list[RunTask]:
+        return [t for t in part if t.run.index not in outcomes]
+
+    interrupted: KeyboardInterrupt | None = None
     try:
-        run_tasks(tasks[first:], sink, workers=workers, scheduler=scheduler)
+        # the nominal runs first, in worker processes: an unusable FMU or name raises here
+        run_tasks(todo(tasks[:first]), sink, workers=workers, run_timeout=run_timeout)
+        for task in tasks[:first]:
+            outcome = outcomes[task.run.index]
+            if outcome.status == FAILED and outcome.stopped_at is None:
+                raise InputError(
+                    f"margins: the nominal {task.scenario.name} run failed: {outcome.message}"
+                )
+        run_tasks(
+            todo(tasks[first:]), sink, workers=workers, scheduler=scheduler, run_timeout=run_timeout
+        )
+    except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM through stop_on_signals
+        interrupted = exc
     finally:
         bar.close()
     wall = time.perf_counter() - t0
+    out = journal.directory if journal is not None else None
+    if interrupted is not None:
+        finished = [t for t in tasks if t.run.index in outcomes]
+        kept = f"{len(finished)} of {len(tasks)} runs done"
+        if out is not None:
+            rows = _rows(finished, cases, scenarios, outcomes, targets, spec.u_bound)
+            _write_csv(out / "margins.csv", rows)
+            atomic_write_text(
+                out / "margins.md",
+                f"# Margins{': ' + title if title else ''}\n\n**Incomplete**: interrupted "
+                f"after {kept}; no verdict. The runs done are in margins.csv; run the same "
+                "command again to resume.\n",
+            )
+            kept += f", kept in {out / 'runs.jsonl'} and margins.csv (margins.md: incomplete)"
+        signum = getattr(interrupted, "signum", signal.SIGINT)
+        raise StudyInterrupted(
+            signum,
+            f"interrupted ({signal.Signals(signum).name}): {kept}; run the same command again "
+            "to resume" + ("" if out is not None else " (with an output directory)"),
+        ) from None
 
-    rows = _rows(tasks, cases, list(bases), outcomes, targets, spec.u_bound)
+    rows = _rows(tasks, cases, scenarios, outcomes, targets, spec.u_bound)
     summary = _summary(rows, spec, targets, title)
     used = 1 if len(tasks) <= first + 1 else (workers or _cpu_count())
     result = MarginsResult(tuple(rows), summary, None, wall, used)
-    if output_dir is not None:
-        out = Path(output_dir)
-        out.mkdir(parents=True, exist_ok=True)
+    if out is not None:
         _write_csv(out / "margins.csv", rows)
         _plot(out / "margins.png", rows, targets, title)
-        (out / "margins.md").write_text(summary, "utf-8")
+        atomic_write_text(out / "margins.md", summary)
         result = dataclasses.replace(result, output_dir=out)
     return result
 

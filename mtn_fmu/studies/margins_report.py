@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from mtn_fmu.outputs import atomic_write, save_figure
 from mtn_fmu.plotting import subplots
 from mtn_fmu.studies.margins_records import (
     GROUPS,
@@ -45,9 +46,16 @@ def _rows(
             MarginRow(i, task.scenario.name, case, diverged, o.stopped_at, metrics, o.message)
         )
     nominal = {r.scenario: r for r in raw if r.case.group == "nominal"}
+    broken = {  # the worker died or the run overran its timeout: that, not "diverged"
+        task.run.index: (f"{outcomes[task.run.index].status}: {outcomes[task.run.index].message}",)
+        for task in tasks
+        if outcomes[task.run.index].status in ("crashed", "timeout")
+    }
     return [
         dataclasses.replace(
-            r, failures=tuple(targets.failures(r, nominal.get(r.scenario), u_limit))
+            r,
+            failures=broken.get(r.index)
+            or tuple(targets.failures(r, nominal.get(r.scenario), u_limit)),
         )
         for r in raw
     ]
@@ -57,7 +65,7 @@ _COLUMNS = ("RMSE", "final_error", "mean_error", "u_ripple", "u_peak")
 
 
 def _write_csv(path: Path, rows: Sequence[MarginRow]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
+    with atomic_write(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(
             [
@@ -224,4 +232,4 @@ def _plot(path: Path, rows: Sequence[MarginRow], targets: MarginTargets, title: 
             ax.grid(True, alpha=0.3)
     fig.suptitle(f"Margins{': ' + title if title else ''}")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)

@@ -214,9 +214,10 @@ def _failure(task: RunTask, message: str) -> RunOutcome:
 # --------------------------------------------------------------------------------------
 # timeouts and signals
 
-#: The wall time one communication step of a study's run should need at the most: the
-#: FMPy master's Python loop over two FMUs (measured: 3e-5 s per step for the C servo plant
-#: and the controller FMU, 1.1e-5 s in the native loop; this leaves a factor of about 3).
+#: The wall time one communication step of a study's run should need at the most: that of
+#: the slowest master, FMPy's Python loop over the Python controller FMU and a plant
+#: (measured here: 6-9e-5 s per step, ``scenarios/paper_step.toml``; the native loop with
+#: the native controller and the C servo plant: 3e-6 s).
 STEP_COST = 1e-4
 #: The default run timeout: ``max(TIMEOUT_FLOOR, TIMEOUT_FACTOR x steps x STEP_COST)``.
 TIMEOUT_FLOOR, TIMEOUT_FACTOR = 60.0, 50.0
