@@ -15,6 +15,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -36,6 +37,7 @@ from mtn_fmu.studies.runs import (
     default_run_timeout,
 )
 from mtn_fmu.studies.scenario import load_scenario
+from mtn_fmu.studies.sweep import run_sweep
 
 pytestmark = pytest.mark.skipif(
     not sys.platform.startswith("linux"), reason="/proc and PR_SET_PDEATHSIG: Linux"
@@ -144,10 +146,42 @@ def _no_partial_files(out: Path) -> None:
     assert not [p.name for p in out.glob(".plots-*")]
 
 
+def _children() -> list[int]:
+    """The processes whose parent is this one."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        if int(stat.rpartition(")")[2].split()[1]) == os.getpid():
+            found.append(int(entry.name))
+    return found
+
+
 # --------------------------------------------------------------------------------------
 # every fault in one sweep
 
 
+def test_crashes_and_hangs_in_process(fmus, tmp_path, monkeypatch):
+    """The API (the tests' quick check): 2 workers, a segfault, an abort and a hang."""
+    private = tmp_path / "tmp"
+    private.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(private))
+    before = _children()
+    study = _study(tmp_path / "s.toml", fmus, [0, 4, 3, 5, 0], 0.01)
+    result = run_sweep(
+        load_scenario(study), tmp_path / "out", workers=2, run_timeout=2, progress=False
+    )
+    assert [r["status"] for r in result.rows] == ["ok", "crashed", "crashed", "timeout", "ok"]
+    assert "SIGSEGV" in result.rows[1]["message"] and "SIGABRT" in result.rows[2]["message"]
+    assert (result.failed, result.crashed, result.timed_out) == (3, 2, 1)
+    assert _children() == before  # every worker ended
+    assert list(private.iterdir()) == []  # and its temporary directory removed
+    _no_partial_files(tmp_path / "out")
+
+
+@pytest.mark.slow
 def test_each_fault_is_recorded_and_the_other_runs_complete(fmus, tmp_path):
     modes = ["none", "error", "nan", "abort", "segfault", "hang", "none"]
     study = _study(tmp_path / "faults.toml", fmus, [FAULT_MODES[m] for m in modes], 0.01)
@@ -196,6 +230,7 @@ def test_each_fault_is_recorded_and_the_other_runs_complete(fmus, tmp_path):
 # signals
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_keeps_the_runs_done_and_resumes(fmus, tmp_path, signum):
     study = _study(tmp_path / "hang.toml", fmus, [0, 0, 5, 5], 0.0)
@@ -236,6 +271,7 @@ def test_signal_keeps_the_runs_done_and_resumes(fmus, tmp_path, signum):
     assert resumed.survivors() == [] and resumed.left_in_tmp() == []
 
 
+@pytest.mark.slow
 def test_sigkill_of_the_sweep_ends_its_workers(fmus, tmp_path):
     study = _study(tmp_path / "hang.toml", fmus, [0, 5, 5], 0.0)
     out = tmp_path / "out"
@@ -269,6 +305,7 @@ def _margins(fmus: tuple[Path, Path], out: Path, runs: int, *more: str) -> tuple
     )  # fmt: skip
 
 
+@pytest.mark.slow
 def test_margins_records_crashes_and_goes_on(fmus, tmp_path):
     out = tmp_path / "m"
     args = _margins(fmus, out, 1, "--set-plant", "fault_mode=4", "--set-plant", "fault_time=0.5")
@@ -286,6 +323,7 @@ def test_margins_records_crashes_and_goes_on(fmus, tmp_path):
     _no_partial_files(out)
 
 
+@pytest.mark.slow
 def test_margins_interrupted_keeps_its_runs_and_resumes(fmus, tmp_path):
     out = tmp_path / "m"
     args = _margins(fmus, out, 20)
@@ -350,6 +388,34 @@ def test_journal_lines_are_whole(tmp_path, monkeypatch):
     assert (tmp_path / "runs.jsonl").read_text().count("\n") == 1  # the torn line dropped
     with pytest.raises(InputError, match="another study"):
         Journal(tmp_path, "study.json", "study").open("f2", {})
+
+
+@pytest.mark.slow
+def test_dask_crash_takes_no_worker_down(fmus, tmp_path):
+    """On a LocalCluster of two workers, a segfaulting run is ``crashed`` (in its child
+    process), not retried, the other runs complete and both workers live on."""
+    distributed = pytest.importorskip("distributed")
+    study = _study(tmp_path / "s.toml", fmus, [0, 4, 0, 0, 4, 0], 0.01)
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    try:
+        with distributed.Client(cluster) as client:
+            client.wait_for_workers(2)
+            workers = set(client.scheduler_info()["workers"])
+            result = run_sweep(
+                load_scenario(study),
+                tmp_path / "out",
+                scheduler=cluster.scheduler_address,
+                run_timeout=120,
+                progress=False,
+            )
+            assert set(client.scheduler_info()["workers"]) == workers  # none died
+    finally:
+        cluster.close()
+    statuses = [r["status"] for r in result.rows]
+    assert statuses == ["ok", "crashed", "ok", "ok", "crashed", "ok"]
+    assert all("killed by SIGSEGV" in result.rows[i]["message"] for i in (1, 4))
 
 
 def test_default_run_timeout(fmus, tmp_path):

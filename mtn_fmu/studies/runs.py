@@ -28,7 +28,6 @@ import pickle
 import platform
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -64,9 +63,7 @@ __all__ = [
     "check_run_timeout",
     "default_run_timeout",
     "execute_run",
-    "execute_run_isolated",
     "execute_run_with_blobs",
-    "run_in_child",
     "run_tasks",
     "stop_on_signals",
 ]
@@ -552,109 +549,8 @@ def run_tasks(
     if not tasks:
         return
     if scheduler:
-        _run_dask(tasks, scheduler, sink, timeout_of)
+        from mtn_fmu.studies.runs_dask import run_dask
+
+        run_dask(tasks, scheduler, sink, timeout_of)
     else:
         _run_local(tasks, min(workers, len(tasks)), sink, timeout_of)
-
-
-# --------------------------------------------------------------------------------------
-# Dask: each run in a child process of its worker
-
-
-def _child_main() -> None:
-    """A run's child process on a Dask worker: ``argv`` = parent pid, its directory (with
-    ``task.pickle``); writes ``outcome.json`` there."""
-    parent, tmp = int(sys.argv[1]), sys.argv[2]
-    _enter_worker(parent, tmp)
-    task = pickle.loads((Path(tmp) / "task.pickle").read_bytes())
-    outcome = _execute_guarded(task)
-    part = Path(tmp) / "outcome.part"
-    part.write_text(outcome.to_json(), "utf-8")
-    os.replace(part, Path(tmp) / "outcome.json")
-
-
-def run_in_child(task: RunTask, timeout: float) -> RunOutcome:
-    """:func:`execute_run` in a child process of this one (a new interpreter), killed after
-    ``timeout`` seconds: its crash or hang is the run's outcome, this process lives on."""
-    tmp = Path(tempfile.mkdtemp(prefix=f"{_WORKER_PREFIX}{os.getpid()}-"))
-    try:
-        (tmp / "task.pickle").write_bytes(pickle.dumps(task))
-        code = "from mtn_fmu.studies.runs import _child_main; _child_main()"
-        t0 = time.monotonic()
-        proc = subprocess.Popen(
-            [sys.executable, "-c", code, str(os.getpid()), str(tmp)], stdin=subprocess.DEVNULL
-        )
-        worker = f"{platform.node()}:{proc.pid}"
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-            return _timed_out(task, timeout, worker)
-        except BaseException:
-            proc.kill()
-            proc.wait()
-            raise
-        result = tmp / "outcome.json"
-        if proc.returncode == 0 and result.is_file():
-            return RunOutcome.from_json(result.read_text("utf-8"))
-        return _crashed(task, proc.returncode, time.monotonic() - t0, worker)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def execute_run_isolated(
-    task: RunTask, controller: bytes, plant: bytes, timeout: float
-) -> RunOutcome:
-    """On a Dask worker: the FMUs from bytes, the run in a child process of its own
-    (:func:`run_in_child`), so that a crashing FMU never takes the worker down (nor Dask's
-    retries on other workers, nor the runs the worker holds)."""
-    local = dataclasses.replace(
-        task,
-        controller_fmu=_materialize(controller, Path(task.controller_fmu).name),
-        plant_fmu=_materialize(plant, Path(task.plant_fmu).name),
-    )
-    return run_in_child(local, timeout)
-
-
-def _run_dask(tasks: Sequence[RunTask], scheduler: str, sink: Sink, timeout_of: Timeouts) -> None:
-    """On a ``dask.distributed`` cluster: the FMUs are scattered once as bytes; each run in
-    a child process of its worker, not retried (``retries=0``). A run Dask itself loses
-    (its worker lost for another reason) is ``crashed``: the next invocation redoes it."""
-    from distributed import Client, as_completed
-
-    try:
-        client = Client(scheduler)  # waits distributed.comm.timeouts.connect (Dask config)
-    except OSError as exc:  # refused, unreachable, timed out
-        raise SweepError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from exc
-    with client:
-        first = tasks[0]
-        blobs = {
-            "controller": client.scatter(Path(first.controller_fmu).read_bytes(), broadcast=True),
-            "plant": client.scatter(Path(first.plant_fmu).read_bytes(), broadcast=True),
-        }
-        futures = {
-            client.submit(
-                execute_run_isolated,
-                task,
-                blobs["controller"],
-                blobs["plant"],
-                timeout_of(task),
-                pure=False,
-                retries=0,
-            ): task
-            for task in tasks
-        }
-        try:
-            for fut in as_completed(futures):
-                task = futures[fut]
-                try:
-                    outcome = fut.result()
-                except Exception as exc:  # e.g. KilledWorker: recorded, the study goes on
-                    outcome = RunOutcome(
-                        task.run.index, CRASHED, (), f"lost by Dask: {type(exc).__name__}: {exc}"
-                    )
-                sink(outcome)
-        except BaseException:
-            client.cancel(list(futures))
-            raise
