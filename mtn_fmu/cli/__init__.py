@@ -266,6 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
         "50 x steps x 1e-4 s)",
     )
     g.add_argument(
+        "--overwrite", action="store_true", help="start afresh: discard the runs kept there"
+    )
+    g.add_argument(
         "--parameters",
         type=Path,
         default=None,

@@ -470,6 +470,7 @@ def _margins_tuned(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             title=f"{args.parameters.name}: {controller.name} on {plant.name}",
             run_timeout=args.run_timeout,
+            overwrite=args.overwrite,
             note=_margins_note,
         )
     return _margins_report(result, args.output_dir)
@@ -545,6 +546,7 @@ def _cmd_margins(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             title=f"preset {chosen.name}, {controller.name} on {plant.name}",
             run_timeout=args.run_timeout,
+            overwrite=args.overwrite,
             note=_margins_note,
         )
     return _margins_report(result, args.output_dir)

@@ -218,6 +218,7 @@ def run_margins(
     progress: bool = False,
     title: str = "",
     run_timeout: float | None = None,
+    overwrite: bool = False,
     note: Callable[[str], None] | None = None,
 ) -> MarginsResult:
     """Run the study and judge every run.
@@ -250,9 +251,12 @@ def run_margins(
     run_timeout : float, optional
         Seconds a run may take before it is killed (it then misses its targets); default
         :func:`mtn_fmu.studies.runs.default_run_timeout`.
+    overwrite : bool
+        Discard the runs an earlier study kept in ``output_dir`` (else the same study
+        resumes, another one starts afresh).
     note : callable, optional
-        Called with a sentence when the journal's runs are redone or another study's
-        journal is discarded.
+        Called with a sentence when runs are taken from the journal or redone, or another
+        study's journal is discarded.
 
     Raises
     ------
@@ -313,10 +317,15 @@ def run_margins(
             journal = Journal(out, "margins.json", "margins study")
             fingerprint = _fingerprint(tasks, controller_fmu, plant_fmu)
             manifest = {"controller": str(controller_fmu), "plant": str(plant_fmu), "title": title}
-            outcomes = journal.open(fingerprint, manifest, restart_other=True)
+            outcomes = journal.open(fingerprint, manifest, overwrite=overwrite, restart_other=True)
             stack.enter_context(journal)
             if note is not None and journal.restarted:
                 note(f"{out} held another margins study's journal: starting afresh")
+            if note is not None and outcomes:
+                note(
+                    f"resuming: {len(outcomes)} of {len(tasks)} runs kept in {journal.path} "
+                    "(--overwrite to start afresh)"
+                )
             if note is not None and journal.redo:
                 note(journal.redo_note())
             remove_outputs(*(out / name for name in REPORTS))  # no stale verdict survives
