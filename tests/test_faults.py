@@ -35,6 +35,7 @@ from mtn_fmu.studies.runs import (
     RunTask,
     SweepRun,
     default_run_timeout,
+    run_tasks,
 )
 from mtn_fmu.studies.scenario import load_scenario
 from mtn_fmu.studies.sweep import run_sweep
@@ -424,3 +425,6 @@ def test_default_run_timeout(fmus, tmp_path):
     assert default_run_timeout(task) == 60.0  # 300 steps: the floor
     long = RunTask(scenario.with_changes(stop_time=20.0), task.run, *map(str, fmus))
     assert default_run_timeout(long) == pytest.approx(50 * 2e5 * 1e-4)  # 100 s
+    for bad in (0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(InputError, match="run timeout must be a number of seconds > 0"):
+            run_tasks([task], lambda outcome: None, run_timeout=bad)
