@@ -205,8 +205,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the parameter grid or Monte Carlo study of a scenario file",
         description="Run the [sweep] of a scenario file in worker processes or on a Dask "
         "cluster; results.csv, summary.md and plots in --output-dir; rerun to resume. "
-        "Exit 0 all runs ok, 1 a run failed or broke a threshold, 2 unusable input, 3 "
-        "incomplete (--max-runs stopped it with runs to go, none failed).",
+        "Exit 0 all runs ok, 1 a run failed, crashed, timed out or broke a threshold, 2 "
+        "unusable input, 3 incomplete (--max-runs stopped it with runs to go, none failed), "
+        "130/143 interrupted by SIGINT/SIGTERM (the runs done kept).",
     )
     w.add_argument("scenario", help="scenario file with a [sweep] table")
     w.add_argument("--output-dir", type=Path, default=None, help="default out/sweep/NAME")
@@ -239,7 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
         "(each plant constant x0.5..x2, a Monte Carlo of all of them, sensor noise, "
         "quantisation, loop delay, a u limit; on the step and the sine scenario), judge each "
         "run by the robustness targets and write margins.csv, margins.md and margins.png. "
-        "Exit 0 every run meets its targets, 1 some run does not, 2 unusable input.",
+        "Exit 0 every run meets its targets, 1 some run does not (or crashed or timed out), "
+        "2 unusable input, 130/143 interrupted by SIGINT/SIGTERM (the runs done kept; the "
+        "same command again resumes).",
     )
     g.add_argument("--controller", default=None, help="controller FMU (default: native, built)")
     g.add_argument("--plant", default=None, help="plant FMU (default: the native hydraulic one)")
