@@ -351,7 +351,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def _interrupted(command: str, exc: KeyboardInterrupt) -> int:
     """The one line of a study stopped by SIGINT or SIGTERM; its exit code (128 + signal)."""
     if isinstance(exc, StudyInterrupted):
-        kept = exc.kept or "interrupted before any run was kept"
+        kept = (
+            exc.kept or f"interrupted ({exc}) before the runs started; run the same command again"
+        )
         print(f"mtn-fmu {command}: {kept}", file=sys.stderr)
         return exc.exit_code
     print(f"mtn-fmu {command}: interrupted; run the same command again", file=sys.stderr)
