@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from mtn_fmu.outputs import markdown_cell, save_figure
+from mtn_fmu.outputs import atomic_write, markdown_cell, save_figure
 from mtn_fmu.plotting import case_colours, plain_log_ticks, subplots
 from mtn_fmu.studies.margins_records import (
     GROUPS,
@@ -49,9 +49,16 @@ def _rows(
             MarginRow(i, task.scenario.name, case, diverged, o.stopped_at, metrics, o.message)
         )
     nominal = {r.scenario: r for r in raw if r.case.group == "nominal"}
+    broken = {  # the worker died or the run overran its timeout: that, not "diverged"
+        task.run.index: (f"{outcomes[task.run.index].status}: {outcomes[task.run.index].message}",)
+        for task in tasks
+        if outcomes[task.run.index].status in ("crashed", "timeout")
+    }
     return [
         dataclasses.replace(
-            r, failures=tuple(targets.failures(r, nominal.get(r.scenario), u_limit))
+            r,
+            failures=broken.get(r.index)
+            or tuple(targets.failures(r, nominal.get(r.scenario), u_limit)),
         )
         for r in raw
     ]
@@ -61,7 +68,7 @@ _COLUMNS = ("RMSE", "final_error", "mean_error", "u_ripple", "u_peak")
 
 
 def _write_csv(path: Path, rows: Sequence[MarginRow]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
+    with atomic_write(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(
             [
