@@ -51,6 +51,7 @@ LAYER_OF_MODULE = {
     "test_regress": "studies",
     "test_sweep": "studies",
     "test_tune": "studies",
+    "test_tune_fail_fast": "studies",
 }
 LAYERS = ("core", "fmu", "cosim", "studies")
 

@@ -286,6 +286,23 @@ def build_parser() -> argparse.ArgumentParser:
     tu.add_argument("--bandwidth", type=float, default=None, help="wanted loop bandwidth [rad/s]")
     tu.add_argument("--sample-time", type=float, default=None, help="controller sample time [s]")
     tu.add_argument("--order", type=int, default=None, help="relative degree n (default: found)")
+    tu.add_argument(
+        "--y-min",
+        type=float,
+        default=None,
+        help="lower end of the safe output range: every experiment stops before it (needed "
+        "for an output that does not settle, an integrator, without --y-step)",
+    )
+    tu.add_argument(
+        "--y-max", type=float, default=None, help="upper end of the safe output range"
+    )
+    tu.add_argument(
+        "--max-time",
+        type=float,
+        default=600.0,
+        help="the longest the whole run may take [s of wall time] (default 600): exit 1 "
+        "naming the stage reached",
+    )
     tu.add_argument("--set-plant", action="append", default=[], metavar="NAME=VALUE")
     tu.add_argument("--output", type=Path, required=True, metavar="FILE.toml")
     tu.add_argument("--plot", default="", help="also plot the experiments and the check (PNG)")

@@ -520,7 +520,9 @@ def cmd_margins(args: argparse.Namespace) -> int:
 
 
 #: The request's fields as the library's messages name them, and their options.
-_TUNE_FIELDS = re.compile(r"\b(u_min|u_max|y_step|sample_time)\b|^(bandwidth|order)(?= must)")
+_TUNE_FIELDS = re.compile(
+    r"\b(u_min|u_max|y_step|y_min|y_max|max_time|sample_time)\b|^(bandwidth|order)(?= must)"
+)
 
 
 def _tune_flags(message: str) -> str:
@@ -545,6 +547,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
             sample_time=args.sample_time,
             order=args.order,
             plant_parameters=tuple(_parse_assignments(args.set_plant).items()),
+            y_min=args.y_min,
+            y_max=args.y_max,
+            max_time=args.max_time,
         )
         result = tune(request, progress=lambda text: print(text, file=sys.stderr))
     except TuneInputError as exc:

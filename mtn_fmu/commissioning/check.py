@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mtn_fmu.commissioning.clock import Clock
 from mtn_fmu.commissioning.design import (
     CHECK_NOISE,
     LOOP_SHARE,
@@ -27,6 +28,7 @@ from mtn_fmu.commissioning.identification import (
     Findings,
 )
 from mtn_fmu.commissioning.request import (
+    CHECK_SAMPLES,
     TuneRequest,
 )
 from mtn_fmu.cosim import CosimulationError, cosimulate
@@ -62,8 +64,7 @@ class CheckRun:
     trace: NDArray[np.void] | None = field(default=None, repr=False, compare=False)
 
 
-#: The longest step run of the check, and the longest sine run [samples].
-CHECK_SAMPLES = 40_000
+#: The longest sine run of the check [samples] (the longest step run: CHECK_SAMPLES).
 SINE_SAMPLES = 100_000
 
 #: The check's targets: the step's error after settling (over the run's last 10 %), a
@@ -203,18 +204,24 @@ def check(
     findings: Findings,
     request: TuneRequest,
     controller_fmu: Path,
+    clock: Clock | None = None,
 ) -> list[CheckRun]:
     """Co-simulate the design against the plant FMU on the check's runs. A step run passes
     if it does not diverge and its error over its last 10 % stays within :data:`STEP_TARGET`
     of the step; the sine if its error over its last period (after the transient) stays
     within :data:`SINE_TARGET` of its amplitude; the step and the sine, moreover, if ``u``
     sits at its limit on at most :data:`SATURATION_TARGET` of the samples where the
-    reference moves (``saturated_ratio``, printed for every run)."""
+    reference moves (``saturated_ratio``, printed for every run). ``clock``: the run's
+    wall-time budget, checked before each co-simulation (a progress line each)."""
 
     values = design.values()
     plan = sine_plan(design, findings, request)
     out = []
     for name, reference, stop, options in _check_runs(design, findings, plan):
+        if clock is not None:
+            clock.check()
+            clock.say(f"  the check's run {name!r} ({stop:.4g} s of plant time) ...")
+            clock.plant_time += stop
         try:
             result = cosimulate(
                 controller_fmu,

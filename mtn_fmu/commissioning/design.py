@@ -20,6 +20,7 @@ from mtn_fmu.commissioning.identification import (
     Findings,
 )
 from mtn_fmu.commissioning.request import (
+    CHECK_SAMPLES,
     DEFAULT_BANDWIDTH,
     SAMPLE_RATIO,
     UNSTABLE_MARGIN,
@@ -42,11 +43,13 @@ __all__ = [
     "SINE_PHASE",
     "SINE_SHARE",
     "Design",
+    "bandwidth_floor",
     "design",
     "plant_time_scale",
     "prefilter_bandwidth",
     "prefilter_errors",
     "shaped_demand",
+    "shaping_lead",
     "shaping_limits",
     "u_noise",
 ]
@@ -123,13 +126,24 @@ LOOP_SHARE = 1.0 / 3.0
 SHAPING_LEAD = 2
 
 
-def prefilter_errors(n: int, h: float, omega: float, sine: float, w: float) -> tuple[float, float]:
-    """The two errors the prefilter ``w^m/(s + w)^m`` (``m = n + 1``, the lead
-    :data:`SHAPING_LEAD`) makes on a sine at ``sine`` rad/s tracked by the loop at ``omega``
-    at the sample time ``h``, each a fraction of the sine's amplitude:
+def shaping_lead(n: int) -> int:
+    """The lead the design's shaped reference has at the order ``n``: :data:`SHAPING_LEAD`,
+    none at ``n = 1`` (its shaping is a rate limiter alone, :func:`shaping_limits`: the
+    reference's rate steps, so no derivative of it is fed to the prefilter)."""
+    return SHAPING_LEAD if n > 1 else 0
 
-    * its **lag**: with the lead the first terms of ``(1 + s/w)^m`` are made up for, the
-      next one is left, ``C(m, 3) (sine / w)^3``;
+
+def prefilter_errors(
+    n: int, h: float, omega: float, sine: float, w: float, lead: int | None = None
+) -> tuple[float, float]:
+    """The two errors the prefilter ``w^m/(s + w)^m`` (``m = n + 1``, the lead ``lead``,
+    default :func:`shaping_lead`) makes on a sine at ``sine`` rad/s tracked by the loop at
+    ``omega`` at the sample time ``h``, each a fraction of the sine's amplitude:
+
+    * its **lag**: with the lead the first ``lead`` terms of ``(1 + s/w)^m`` are made up
+      for, the next one is left, ``C(m, lead + 1) (sine / w)^(lead + 1)``: ``C(m, 3)
+      (sine/w)^3`` with the lead of 2 (``n >= 2``), ``2 sine / w`` at ``n = 1`` (no lead:
+      ``m = 2``, where ``C(2, 3) = 0`` would leave no lag at all);
     * the **sampling bias of its top derivative**: the prefilter is fed a staircase (its
       input is held over the sample), and its top state ``x_d^(n)`` answers the staircase's
       sawtooth about the smooth reference with a ripple of ``w^m/s`` times it, in the same
@@ -143,19 +157,26 @@ def prefilter_errors(n: int, h: float, omega: float, sine: float, w: float) -> t
     bias 36 % by this estimate), 3.4 % at 1500, 0.7 % at 1000, 0.12 % at 600, 0.35 % at 400
     (the lag), 1.5 % at 250."""
     m = n + 1
-    lag = math.comb(m, 3) * (sine / w) ** 3
+    p = (shaping_lead(n) if lead is None else lead) + 1
+    lag = math.comb(m, p) * (sine / w) ** p
     bias = w**m * h * h * sine / (16.0 * omega**n)
     return lag, bias
 
 
-def prefilter_bandwidth(n: int, h: float, omega: float, sine: float) -> float:
+def prefilter_bandwidth(
+    n: int, h: float, omega: float, sine: float, lead: int | None = None
+) -> float:
     """The prefilter's bandwidth: the one whose two errors (:func:`prefilter_errors`) add up
-    to the least, at most ``0.25/h``. Their sum ``C (sine/w)^3 + D w^m`` is least at
-    ``w^(m+3) = 3 C sine^3 / (m D)``."""
+    to the least, at most ``0.25/h``. Their sum ``C (sine/w)^p + D w^m`` (``p = lead + 1``)
+    is least at ``w^(m+p) = p C sine^p / (m D)``: ``p = 3`` with the lead of 2, ``p = 1`` at
+    ``n = 1`` (``w^3 = 16 omega / h^2``). ``C`` is never 0: the lead is below ``m``."""
     m = n + 1
-    c = math.comb(m, 3) * sine**3
+    p = (shaping_lead(n) if lead is None else lead) + 1
+    c = math.comb(m, p) * sine**p
     d = h * h * sine / (16.0 * omega**n)
-    best = (3.0 * c / (m * d)) ** (1.0 / (m + 3))
+    if not (c > 0 and d > 0):
+        raise TuneError(f"no prefilter bandwidth for n = {n} with a lead of {p - 1}")
+    best = (p * c / (m * d)) ** (1.0 / (m + p))
     return min(best, 0.25 / h)
 
 
@@ -186,7 +207,11 @@ def shaped_demand(
     shaper = TrajectoryShaper(max_rate, max_accel, h)
     lead = SHAPING_LEAD if max_accel > 0 else 0
     c1, c2 = lead_coefficients(lead, m, reference) or (0.0, 0.0)
-    samples = round((minimum_time(y_step, max_rate, max_accel) + 20.0 * m / reference) / h) + 8
+    # never more samples than the check's step run has (CHECK_SAMPLES): a slow shaping
+    # (the bisection's low end) would otherwise ask for millions; the demand peaks in the
+    # move's acceleration, at its start
+    move = minimum_time(y_step, max_rate, max_accel) + 20.0 * m / reference
+    samples = min(round(move / h) + 8, CHECK_SAMPLES) if math.isfinite(move) else CHECK_SAMPLES
     coeffs = hurwitz_from_pole(m + 1, reference)  # (s + w)^m: c_0 .. c_(m-1), 1
     a = np.zeros((m, m))
     a[:-1, 1:] = np.eye(m - 1)
@@ -352,6 +377,18 @@ def u_noise(findings: Findings, params: MTNParameters, sigma: float = 1.0) -> fl
     return math.sqrt(value) if value >= 0 and math.isfinite(value) else math.inf
 
 
+def bandwidth_floor(findings: Findings) -> float:
+    """The least loop bandwidth the identified plant needs [rad/s]: :data:`UNSTABLE_MARGIN`
+    times its fastest unstable pole, and for a plant that settles its own time scale (the
+    step test's rise time: a loop slower than the plant open loop is not a design). No
+    bandwidth below it is tried."""
+    floor = UNSTABLE_MARGIN * findings.unstable_rate
+    test = findings.step_test
+    if test is not None and test.settled and test.rise_time > 0:
+        floor = max(floor, 1.0 / test.rise_time)
+    return floor
+
+
 #: The largest u ripple the noise may make, a fraction of the input range.
 NOISE_RIPPLE = 0.05
 
@@ -428,11 +465,15 @@ def design(findings: Findings, request: TuneRequest, bandwidth: float | None = N
     sigma = max(findings.noise_std, 1e-6 * y_step)
     allowed = NOISE_RIPPLE * (request.u_max - request.u_min) / 2.0
     top = omega
-    while omega > needed and omega > 1e-3 * top:
+    floor = bandwidth_floor(findings)
+    while omega > floor and omega > 1e-3 * top:
         trial = _scaled(findings, omega, ratio * omega, y_step, request)
-        if u_noise(findings, trial, sigma) <= allowed:
+        ripple = u_noise(findings, trial, sigma)
+        # an infinite ripple is a loop of the identified model that is unstable at this
+        # bandwidth: not the noise's bound (a lower bandwidth is no cure); the check judges
+        if ripple <= allowed or math.isinf(ripple):
             break
-        omega *= 0.9
+        omega = max(0.9 * omega, floor)
     if omega < top:
         limits["noise"] = omega
     omega = min(limits.values())

@@ -32,6 +32,7 @@ from mtn_fmu.commissioning.plant import (
 from mtn_fmu.commissioning.request import (
     DOUBLET,
     TuneError,
+    TuneInputError,
     TuneRequest,
 )
 from mtn_fmu.errors import RunError
@@ -57,6 +58,27 @@ REST_SAMPLES = 256
 SETTLED = 0.02
 
 
+#: The share of its range the output keeps away from ``y_min`` and ``y_max``: every
+#: experiment ends before the output gets nearer to a limit.
+OUTPUT_GUARD = 0.05
+
+#: The share of the output change an input range can hold that a move may use: the loop
+#: needs the rest of the range to accelerate and brake.
+MOVE_MARGIN = 0.9
+
+
+def drifting(response: NDArray[np.float64]) -> bool:
+    """Whether a step response that has not settled drifts (an integrator, an unstable
+    plant: it moves at least as fast over its last third as over its middle third) rather
+    than settles slowly (slower and slower)."""
+    k = len(response) - 1
+    if k < 6:
+        return False
+    middle = float(response[2 * k // 3] - response[k // 3])
+    last = float(response[k] - response[2 * k // 3])
+    return middle != 0.0 and last / middle >= 0.8
+
+
 class SampleTimeTooShortError(RunError):
     """The plant does not settle within :data:`MAX_SAMPLES`: a longer sample time is needed."""
 
@@ -68,16 +90,19 @@ def _step_test(
     noise: float,
     amplitude: float,
     limit: float,
+    bounds: tuple[float, float] = (-math.inf, math.inf),
 ) -> StepTest:
     """Hold ``u_rest + amplitude`` from the initial state until the output settles (moves by
     less than :data:`SETTLED` of its change over the last third of the run, the change well
-    above the noise), leaves ``limit`` away from ``y0``, or the run reaches
-    :data:`MAX_SAMPLES`."""
+    above the noise), leaves ``limit`` away from ``y0`` or the output range ``bounds`` (the
+    run ends there: the output goes no further), or the run reaches :data:`MAX_SAMPLES`."""
     h = runner.h
 
     def stop(k: int, y: NDArray[np.float64]) -> bool:
         d = y - y0
         if not np.all(np.isfinite(d)) or abs(d[-1]) > limit:
+            return True
+        if not bounds[0] < y[-1] < bounds[1]:
             return True
         if k < 256 or not abs(d[-1]) > 20.0 * noise:
             return False
@@ -94,6 +119,7 @@ def _step_test(
         k >= 256
         and abs(change) > 20.0 * noise
         and abs(change) <= limit
+        and bounds[0] < y0 + change < bounds[1]
         and float(np.max(tail) - np.min(tail)) < SETTLED * abs(change)
     )
     if settled:
@@ -105,6 +131,68 @@ def _step_test(
     reach = 0.5 * min(limit, float(np.max(np.abs(finite)))) if k > 0 else 0.0
     rise = h * float(np.argmax(np.abs(finite) >= reach)) if reach > 0 else k * h
     return StepTest(amplitude, False, change, max(rise, h), k * h, k * h, finite)
+
+
+def _output_bounds(request: TuneRequest, y0: float) -> tuple[float, float]:
+    """The output range the experiments keep to: ``[y_min, y_max]`` less
+    :data:`OUTPUT_GUARD` of it at each end (``y0`` must be inside it), or unbounded."""
+    lo = -math.inf if request.y_min is None else request.y_min
+    hi = math.inf if request.y_max is None else request.y_max
+    if not lo < y0 < hi:
+        raise TuneInputError(
+            f"the output at rest, {y0:.6g}, is outside the safe output range "
+            f"[{lo:g}, {hi:g}] (y_min, y_max)"
+        )
+    guard = OUTPUT_GUARD * (hi - lo) if math.isfinite(hi - lo) else 0.0
+    lo, hi = lo + guard, hi - guard
+    if not lo < y0 < hi:
+        raise TuneInputError(
+            f"the output at rest, {y0:.6g}, is within {OUTPUT_GUARD:.0%} of a limit of the "
+            f"safe output range [{request.y_min:g}, {request.y_max:g}] (y_min, y_max): widen it"
+        )
+    return lo, hi
+
+
+def _check_reach(
+    runner: PlantRunner,
+    request: TuneRequest,
+    y0: float,
+    noise: float,
+    test: StepTest,
+    move: float,
+    bounds: tuple[float, float],
+) -> None:
+    """Refuse, right after the step test, a move the input range cannot hold: where the
+    step test's static gain says the range holds less than the move, a step to the end of
+    the range measures what it holds; the move may use :data:`MOVE_MARGIN` of that.
+
+    Raises
+    ------
+    TuneError
+        The input range holds less than ``move / MOVE_MARGIN``.
+    """
+    gain = test.static_gain or 0.0
+    if gain == 0.0:
+        return
+    # the move is upwards: the input goes towards u_max for a positive gain
+    end = request.u_max if gain > 0 else request.u_min
+    linear = abs(gain * (end - request.u_rest))
+    if move <= MOVE_MARGIN * linear:
+        return
+    runner.experiment = "the step test to the end of the input range"
+    full = _step_test(runner, request, y0, noise, end - request.u_rest, 2.0 * move, bounds)
+    if not full.settled:  # past twice the move, or still moving: it holds more
+        return
+    reach = abs(full.change)
+    if move <= MOVE_MARGIN * reach:
+        return
+    raise TuneError(
+        f"the input range [{request.u_min:g}, {request.u_max:g}] holds the output at most "
+        f"{reach:.4g} away from {y0:.4g} (a step to u = {end:g} settled there; the step "
+        f"test's static gain {gain:.4g}): the move y_step = {move:g} needs more than "
+        f"{MOVE_MARGIN:.0%} of it. Ask for a y_step of at most {MOVE_MARGIN * reach:.4g}, "
+        "or widen u_min/u_max"
+    )
 
 
 def _refine(
@@ -144,6 +232,7 @@ def _doublets(
     first: int,
     longest: int,
     noise: float,
+    bounds: tuple[float, float] = (-math.inf, math.inf),
 ) -> tuple[Any, ...] | None:
     """Doublets ``+a, -a`` of ``count`` samples each then ``u_op`` for ``4 count``, after
     the input ``lead_in`` (from rest to ``u_op``; ``None``: none); ``count`` doubles from
@@ -153,6 +242,7 @@ def _doublets(
     h = runner.h
     count = first
     lead = 0 if lead_in is None else len(lead_in)
+    runner.experiment = f"the doublets of {amplitude:.4g} around u = {u_op:.4g}"
     base_all = None
     if lead_in is not None:
         base_all = runner.run(np.concatenate([lead_in, np.full(6 * longest, u_op)]))
@@ -167,8 +257,10 @@ def _doublets(
         else:
             base = runner.run(np.full(total, u_op))
             y = runner.run(u_op + v)
-        if len(y) < len(base):  # refused part way: treated as leaving the range
+        if len(y) < len(base):  # ended part way (FMI 3.0): treated as leaving the range
             break
+        if not np.all((bounds[0] < y) & (y < bounds[1])):
+            break  # the output left the safe range: the last one that did not is taken
         d = y - base
         if not np.all(np.isfinite(d)) or float(np.max(np.abs(d))) > limit:
             break  # as large as it may get: the last one that was not is the experiment
@@ -226,30 +318,55 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
     h = runner.h
     u0 = request.u_rest
     span = request.u_max - request.u_min
+    runner.experiment = "the rest run"
     rest = runner.run(np.full(REST_SAMPLES, u0))
     noise = _noise_std(rest)
     y0 = float(rest[0])
+    bounds = _output_bounds(request, y0)
     orders = [request.order] if request.order is not None else [1, 2, 3, 4]
     up, down = request.u_max - u0, u0 - request.u_min
     room = max(up, down)
     direction = 1.0 if up >= down else -1.0
     move = request.y_step
     limit = 2.0 * move if move is not None else math.inf
-    test = _step_test(runner, request, y0, noise, direction * DOUBLET * room, limit)
+    runner.experiment = "the step test"
+    test = _step_test(runner, request, y0, noise, direction * DOUBLET * room, limit, bounds)
+    at_bound = not bounds[0] < y0 + test.change < bounds[1]
     if (
         not test.settled
+        and not at_bound
         and test.length >= MAX_SAMPLES * h
         and not (abs(test.change) >= 0.5 * limit)
     ):
-        if math.isinf(limit) and abs(test.change) > 20.0 * noise:
-            pass  # moving steadily without a limit to reach: integrating, sized by the run
-        else:
+        if not (math.isinf(limit) and abs(test.change) > 20.0 * noise):
             raise SampleTimeTooShortError(test.length)
+        if not drifting(test.response):  # slower and slower: a slow plant, sample longer
+            raise SampleTimeTooShortError(test.length)
+    if not test.settled and request.y_min is None and request.y_max is None and move is None:
+        raise TuneError(
+            f"the output does not settle at a constant input: it moved {test.change:.4g} from "
+            f"{y0:.4g} in {test.length:.4g} s of the step test (u = {u0 + test.amplitude:.4g}) "
+            "and was still moving (an integrating or unstable plant); give the safe output "
+            "range y_min/y_max (every experiment then stops before it) or a y_step"
+        )
     derived = move is None
     if derived and test.settled:
-        big = _step_test(runner, request, y0, noise, direction * 0.8 * room, math.inf)
+        runner.experiment = "the step test at 80 % of the input range"
+        big = _step_test(runner, request, y0, noise, direction * 0.8 * room, math.inf, bounds)
         held = big.change if big.settled else test.change
         move = max(0.5 * abs(held), 1000.0 * noise)
+        if bounds[1] < math.inf:
+            move = min(move, 0.5 * (bounds[1] - y0))
+    elif derived and bounds[1] < math.inf:  # an integrator within a safe range: half of it
+        move = 0.5 * (bounds[1] - y0)
+    if move is not None and bounds[1] < math.inf and y0 + move > bounds[1]:
+        raise TuneInputError(
+            f"the move y_step = {move:g} from the output at rest {y0:.4g} leaves the safe "
+            f"output range (its guard at {bounds[1]:.4g}, y_max = {request.y_max:g}): ask for "
+            "a smaller y_step or a larger y_max"
+        )
+    if test.settled and move is not None and not derived:
+        _check_reach(runner, request, y0, noise, test, move, bounds)
     holding: list[tuple[float, float]] = []
     if abs(float(rest[-1]) - y0) <= max(20.0 * noise, 1e-9 * max(1.0, abs(y0))):
         holding.append((y0, u0))
@@ -277,7 +394,7 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
             lead_in = np.concatenate([np.linspace(u0, u_op, ramp), np.full(hold, u_op)])
             found = _doublets(
                 runner, request, u_op, lead_in, amplitude, 0.25 * move, orders, first, longest,
-                noise,
+                noise, bounds,
             )  # fmt: skip
             if found is None:
                 raise TuneError(
@@ -310,7 +427,9 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
         amplitude = min(amplitude, 0.8 * up, 0.8 * down) if min(up, down) > 0 else amplitude
         longest = max(4, min(MAX_SAMPLES // 6, math.ceil(4.0 * test.rise_time / h)))
         half = 0.5 * move if move is not None else math.inf
-        found = _doublets(runner, request, u0, None, amplitude, half, orders, 4, longest, noise)
+        found = _doublets(
+            runner, request, u0, None, amplitude, half, orders, 4, longest, noise, bounds
+        )
         if found is None:
             raise TuneError(
                 f"the plant does not respond to input doublets of {amplitude:g} above its noise "

@@ -13,14 +13,21 @@ from fmpy.fmi1 import FMICallException
 from numpy.typing import NDArray
 
 from mtn_fmu.commissioning.request import (
+    TuneError,
     TuneInputError,
     TuneRequest,
 )
 from mtn_fmu.cosim.loader import FmuLoadError, extract_fmu, initialize
 
 __all__ = [
+    "PlantFailureError",
     "PlantRunner",
 ]
+
+
+class PlantFailureError(TuneError):
+    """The plant FMU failed during an experiment (a refused call, a non-finite output):
+    the message names the call, the experiment and the plant time (the CLI exits 1)."""
 
 
 class PlantRunner:
@@ -78,6 +85,10 @@ class PlantRunner:
         #: the samples run, over all experiments, and the runs
         self.samples = 0
         self.runs = 0
+        #: the experiment running (named in a plant failure's message)
+        self.experiment = "an experiment"
+        #: the run's wall-time budget (:class:`~mtn_fmu.commissioning.clock.Clock`), if any
+        self.clock: Any = None
 
     def _instantiate(self) -> Any:
         """A new instance, initialised with the request's plant start values."""
@@ -108,8 +119,10 @@ class PlantRunner:
         stop: Callable[[int, NDArray[np.float64]], bool] | None = None,
     ) -> NDArray[np.float64]:
         """``y`` at the points ``0 .. len(u)``: ``u[k]`` held over ``[t_k, t_k+1)``. A run
-        that the plant refuses part way (or, FMI 3.0, asks to terminate) returns what it
-        recorded, then NaN.
+        that the plant asks to terminate (FMI 3.0) returns what it recorded, then NaN; a
+        call the plant refuses, or a non-finite output, raises :class:`PlantFailureError`
+        (naming the call, :attr:`experiment` and the plant time); past the :attr:`clock`'s
+        budget, :class:`~mtn_fmu.commissioning.clock.TuneTimeoutError`.
 
         ``u`` is clipped to ``[u_min, u_max]`` (no experiment leaves the range; what was
         applied is kept in :attr:`applied`). ``stop(k, y)``, asked every 64 samples with
@@ -133,21 +146,48 @@ class PlantRunner:
         fmu, h, v3 = self._fmu, self.h, self.version == 3
         get, set_ = (fmu.getFloat64, fmu.setFloat64) if v3 else (fmu.getReal, fmu.setReal)
         y = np.full(len(u) + 1, np.nan)
+        k, call = 0, "get" + ("Float64" if v3 else "Real")
         try:
             y[0] = get([self.vr_out])[0]
+            self._finite(y[0], 0.0)
             for k, value in enumerate(u):
+                call = "set" + ("Float64" if v3 else "Real")
                 set_([self.vr_in], [float(value)])
+                call = "doStep"
                 done = fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
                 if v3 and done[1]:  # terminateSimulation: the state at t_k+1 is not valid
                     self.close()
                     return y
+                call = "get" + ("Float64" if v3 else "Real")
                 y[k + 1] = get([self.vr_out])[0]
                 self.samples += 1
+                self._finite(y[k + 1], (k + 1) * h)
+                if (k + 1) % 256 == 0 and self.clock is not None:
+                    self.clock.plant_time += 256 * h
+                    self.clock.check()
                 if stop is not None and (k + 1) % 64 == 0 and stop(k + 1, y[: k + 2]):
                     return y[: k + 2]
-        except Exception:  # the plant refused a step (a diverging response): keep the record
+        except TuneError:
             self.close()
+            raise
+        except Exception as exc:  # the plant refused a call: a plant failure, not a response
+            detail = "; ".join(m for m in self.log if "[ERROR]" in m or "[FATAL]" in m)
+            self.close()
+            name = f"fmi{self.version}{call[0].upper()}{call[1:]}"
+            raise PlantFailureError(
+                f"the plant FMU failed in {self.experiment} at t = {k * h:.6g} s of plant time: "
+                f"{name}: {exc}" + (f" ({detail})" if detail else "")
+            ) from exc
         return y
+
+    def _finite(self, value: float, t: float) -> None:
+        """Raise :class:`PlantFailureError` for a non-finite output."""
+        if not math.isfinite(value):
+            raise PlantFailureError(
+                f"the plant FMU returned {self.request.output} = {value!r} in "
+                f"{self.experiment} at t = {t:.6g} s of plant time "
+                f"(fmi{self.version}Get{'Float64' if self.version == 3 else 'Real'})"
+            )
 
     def close(self) -> None:
         if self._fmu is not None:

@@ -16,8 +16,10 @@ from mtn_fmu.commissioning.check import (
     CheckRun,
     check,
 )
+from mtn_fmu.commissioning.clock import Clock
 from mtn_fmu.commissioning.design import (
     Design,
+    bandwidth_floor,
     design,
 )
 from mtn_fmu.commissioning.experiments import (
@@ -58,11 +60,12 @@ def _step_size(request: TuneRequest) -> float:
     return float(ex.stepSize) if ex is not None and ex.stepSize else 1e-3
 
 
-def _identify_at(request: TuneRequest, h: float, say: Callable[[str], None]) -> Findings:
+def _identify_at(request: TuneRequest, h: float, clock: Clock) -> Findings:
     """:func:`identify` at the sample time ``h``, or at 8 and 64 times it for a plant too
     slow to settle within :data:`MAX_SAMPLES` samples (unless the user chose ``h``)."""
     for attempt in range(3):
         with PlantRunner(request, h) as runner:
+            runner.clock = clock
             try:
                 return identify(runner, request)
             except SampleTimeTooShortError as exc:
@@ -73,7 +76,7 @@ def _identify_at(request: TuneRequest, h: float, say: Callable[[str], None]) -> 
                         "s: give a longer sample_time"
                     ) from exc
         h *= 8.0
-        say(f"the plant is slow: sampling at {h:g} s")
+        clock.enter(f"the plant is slow: the experiments again, sampling at {h:g} s")
     raise AssertionError("unreachable")
 
 
@@ -85,59 +88,84 @@ def tune(
     progress: Callable[[str], None] | None = None,
 ) -> TuneResult:
     """Experiments, design, check; at a lower bandwidth (times 0.6) after a failed check,
-    up to ``retries`` times.
+    up to ``retries`` times, never below what the identified plant needs
+    (:func:`~mtn_fmu.commissioning.design.bandwidth_floor`). Every stage prints a progress
+    line (the stage, the plant time so far, the wall time); the whole run is bounded by
+    ``request.max_time`` of wall time.
 
     Raises
     ------
     TuneInputError
         Unusable input (exit 2).
     TuneError
-        The experiments did not identify the plant (exit 1).
+        The experiments did not identify the plant, the plant failed, the input range cannot
+        hold the move, or the run took longer than ``max_time`` (exit 1).
     """
-    say = progress or (lambda text: None)
+    clock = Clock(request.max_time, progress)
     t0 = time.perf_counter()
     if not request.plant_fmu.is_file():
         raise TuneInputError(f"FMU not found: {request.plant_fmu}")
     h = _step_size(request)
-    say("experiments ...")
-    findings = _identify_at(request, h, say)
+    clock.enter("experiments: the rest run, the step test, the doublets ...")
+    findings = _identify_at(request, h, clock)
     h = findings.sample_time
     needed = UNSTABLE_MARGIN * findings.unstable_rate
     if request.sample_time is None and needed > SAMPLE_RATIO / h:
         # the unstable pole needs a faster loop than the FMU's step allows: sample faster
         h = SAMPLE_RATIO / (2.0 * needed)
-        say(f"unstable pole at {findings.unstable_rate:.3g} 1/s: sampling at {h:.3g} s")
+        clock.enter(
+            f"unstable pole at {findings.unstable_rate:.3g} 1/s: the experiments again, "
+            f"sampling at {h:.3g} s"
+        )
         with PlantRunner(request, h) as runner:
+            runner.clock = clock
             findings = identify(runner, request)
+    clock.enter("the design ...")
     base = design(findings, request)
     if findings.move_derived:
-        say(f"the move, derived from the plant: {findings.move:.4g}")
+        clock.say(f"the move, derived from the plant: {findings.move:.4g}")
+    floor = bandwidth_floor(findings)
     with tempfile.TemporaryDirectory(prefix="mtn-fmu-tune-", dir=work_dir) as tmp:
-        say(f"building the native controller for n = {findings.order} ...")
+        clock.enter(f"building the native controller for n = {findings.order} ...")
         controller = build_native_fmu(
             controller_model(base.structure), tmp, 2, platforms=(LINUX64,)
         )
         attempts: list[tuple[float, tuple[str, ...]]] = []
         current = base
         best: tuple[Design, list[CheckRun]] | None = None
+        note = ""
         for attempt in range(retries + 1):
-            say(f"checking at {current.bandwidth:.4g} rad/s ...")
-            runs = check(current, findings, request, controller)
+            clock.enter(f"the check at {current.bandwidth:.4g} rad/s (attempt {attempt + 1}) ...")
+            runs = check(current, findings, request, controller, clock)
             failed = tuple(r.name for r in runs if not r.passed)
             attempts.append((current.bandwidth, failed))
             # the design kept is the one that passed most runs (the faster, of equals)
             if best is None or sum(r.passed for r in runs) > sum(r.passed for r in best[1]):
                 best = (current, runs)
-            if not failed or attempt == retries:
+            if not failed:
+                break
+            if attempt == retries:
+                note = f"no retry left ({retries} retries)"
                 break
             lower = current.bandwidth * 0.6
-            if lower < UNSTABLE_MARGIN * findings.unstable_rate:
+            if lower < floor:
+                note = (
+                    f"not retried below {current.bandwidth:.4g} rad/s: {lower:.4g} rad/s is "
+                    f"below what the identified plant needs ({floor:.4g} rad/s)"
+                )
                 break
             try:
                 current = design(findings, request, lower)
-            except TuneError:  # no design at the lower bandwidth: the best so far stands
+            except TuneError as exc:  # no design at the lower bandwidth: the best so far stands
+                note = f"no design at {lower:.4g} rad/s: {exc}"
                 break
     current, runs = best
     return TuneResult(
-        request, findings, current, tuple(runs), tuple(attempts), time.perf_counter() - t0
+        request,
+        findings,
+        current,
+        tuple(runs),
+        tuple(attempts),
+        time.perf_counter() - t0,
+        note,
     )

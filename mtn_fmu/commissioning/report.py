@@ -50,6 +50,8 @@ class TuneResult:
     checks: tuple[CheckRun, ...]
     attempts: tuple[tuple[float, tuple[str, ...]], ...]  #: (bandwidth, failed runs) each
     wall_time: float
+    #: why the retries ended before a design passed ("" if one passed)
+    note: str = ""
 
     @property
     def passed(self) -> bool:
@@ -130,6 +132,13 @@ class TuneResult:
             )
         if f.move_derived:
             lines.append(f"  the move, derived from the plant: {f.move:.4g}")
+        req = self.request
+        if req.y_min is not None or req.y_max is not None:
+            lo = "-inf" if req.y_min is None else f"{req.y_min:g}"
+            hi = "inf" if req.y_max is None else f"{req.y_max:g}"
+            lines.append(
+                f"  safe output range [{lo}, {hi}]: every experiment stopped before its guard"
+            )
         lines += [
             f"design: loop bandwidth {d.bandwidth:.4g} rad/s (bounded by "
             + ", ".join(f"{k} {v:.4g}" for k, v in d.limits.items())
@@ -137,8 +146,11 @@ class TuneResult:
             f"{f.sample_time:g} s, steps of {d.y_step:.4g}; shaping: rate <= "
             f"{d.max_rate:.4g}, acceleration <= {d.max_accel:.4g}",
         ]
-        for omega, failed in self.attempts[:-1]:
-            lines.append(f"  {omega:.4g} rad/s failed: {', '.join(failed)}")
+        for i, (omega, failed) in enumerate(self.attempts, start=1):
+            verdict = f"failed: {', '.join(failed)}" if failed else "passed"
+            lines.append(f"  attempt {i} at {omega:.4g} rad/s {verdict}")
+        if self.note:
+            lines.append(f"  {self.note}")
         lines.append(
             f"check (targets: step error after settling <= {STEP_TARGET:.0%} of the step, "
             f"sine error after its transient <= {SINE_TARGET:.0%} of its amplitude, u at its "
@@ -199,6 +211,18 @@ def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
         f"plant = {toml_value(req.plant_fmu.name)}",
         f"connections = {toml_value([f'{req.output} -> y', f'u -> {req.input}'])}",
         f"u_limits = {toml_value([req.u_min, req.u_max])}",
+        *(
+            [f"y_limits = {toml_value([req.y_min, req.y_max])}"]
+            if req.y_min is not None and req.y_max is not None
+            else [f"y_min = {toml_value(req.y_min)}"]
+            if req.y_min is not None
+            else [f"y_max = {toml_value(req.y_max)}"]
+            if req.y_max is not None
+            else []
+        ),
+        f"max_time = {toml_value(req.max_time)}",
+        f"attempts_bandwidth = {toml_value([a[0] for a in result.attempts])}",
+        f"attempts_failed = {toml_value([len(a[1]) for a in result.attempts])}",
         f"passed = {toml_value(result.passed)}",
         f"relative_degree = {f.order}",
         f"input_gain = {toml_value(f.input_gain)}",

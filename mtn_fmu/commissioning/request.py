@@ -14,7 +14,9 @@ from mtn_fmu.parameters import ParameterValue
 from mtn_fmu.validation import require, require_integer, require_number
 
 __all__ = [
+    "CHECK_SAMPLES",
     "DEFAULT_BANDWIDTH",
+    "DEFAULT_MAX_TIME",
     "DOUBLET",
     "SAMPLE_RATIO",
     "UNSTABLE_MARGIN",
@@ -34,6 +36,12 @@ SAMPLE_RATIO = 0.015
 
 #: How many times its fastest unstable pole a loop must be to hold an unstable plant.
 UNSTABLE_MARGIN = 3.0
+
+#: The longest a run of ``tune`` may take by default [s of wall time].
+DEFAULT_MAX_TIME = 600.0
+
+#: The longest step run of the check [samples]; no design step simulates more.
+CHECK_SAMPLES = 40_000
 
 #: The doublet's amplitude, a fraction of the input range: large enough to move a plant
 #: against its static friction, small enough to stay near the initial state.
@@ -74,6 +82,13 @@ class TuneRequest:
         The relative degree ``n``; default: found by the experiments.
     plant_parameters : tuple of (name, value)
         Start values for the plant FMU (the plant as it will be run).
+    y_min, y_max : float, optional
+        The safe output range: no experiment takes the output past it (each stops before it
+        reaches a limit), and the move must fit inside it. Required for a plant whose output
+        does not settle at a constant input (an integrator) when no ``y_step`` is given.
+    max_time : float
+        The longest the whole run may take [s of wall time] (default 10 min): past it the
+        run stops, naming the stage it had reached.
     """
 
     plant_fmu: Path
@@ -86,6 +101,9 @@ class TuneRequest:
     sample_time: float | None = None
     order: int | None = None
     plant_parameters: tuple[tuple[str, ParameterValue], ...] = ()
+    y_min: float | None = None
+    y_max: float | None = None
+    max_time: float = DEFAULT_MAX_TIME
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant_fmu", Path(self.plant_fmu))
@@ -101,6 +119,12 @@ class TuneRequest:
         for name in ("y_step", "bandwidth", "sample_time"):
             if getattr(self, name) is not None:
                 require_number(name, getattr(self, name), minimum=0, strict=True, error=error)
+        for name in ("y_min", "y_max"):
+            if getattr(self, name) is not None:
+                require_number(name, getattr(self, name), error=error)
+        if self.y_min is not None and self.y_max is not None:
+            require(self.y_min < self.y_max, "y_min", "must be below y_max", self.y_min, error)
+        require_number("max_time", self.max_time, minimum=0, strict=True, error=error)
         if self.order is not None:
             require_integer("order", self.order, minimum=1, error=error)
             require(self.order <= 5, "order", "must be an integer in 1..5", self.order, error)

@@ -1,0 +1,289 @@
+"""``mtn-fmu tune`` fails fast and clearly, and commissions first-order plants (issue 26).
+
+* n = 1: the prefilter's bandwidth from the maths (no lead at n = 1: the lag is
+  ``2 sine / w``, not ``C(2, 3) = 0``), against the analytic optimum and the exact lag of
+  ``1/(1 + s/w)^2``; a first-order tank (``plant_models/c/drain_tank``) commissioned end to
+  end;
+* a move the input range cannot hold is refused right after the step test; ``--max-time``
+  bounds the run; an output that does not settle needs ``--y-min``/``--y-max``, and every
+  experiment stops before the output reaches them;
+* a plant that fails during an experiment (``fmi2Error``, NaN) is named as such: the call,
+  the experiment, the plant time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import math
+import time
+
+import numpy as np
+import pytest
+
+from mtn_fmu.cli import main
+from mtn_fmu.commissioning import TuneError, TuneInputError, TuneRequest, tune
+from mtn_fmu.commissioning.design import (
+    bandwidth_floor,
+    design,
+    prefilter_bandwidth,
+    prefilter_errors,
+)
+from mtn_fmu.commissioning.identification import Findings, OperatingPoint, StepTest
+from plant_models.c_plants import C_SOURCE_DIR, build_c_fmu
+
+
+def _cli(*args: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(args))
+    return code, out.getvalue(), err.getvalue()
+
+
+# --------------------------------------------------------------------------------------
+# n = 1: the prefilter (pure maths)
+
+
+@pytest.mark.parametrize(("h", "omega", "sine"), [(0.02, 0.75, 0.1), (1e-3, 15.0, 5.0)])
+def test_the_prefilter_at_n1_is_the_analytic_optimum(h, omega, sine):
+    """At n = 1 the shaping is a rate limiter (no lead), the prefilter ``w^2/(s + w)^2``: its
+    lag of a sine is ``2 sine/w`` (the first term of ``(1 + s/w)^2``; ``C(2, 3) = 0`` made it
+    0 and the optimum ``w = 0``), its sampling bias ``w^2 h^2 sine/(16 omega)``; their sum is
+    least at ``w^3 = 16 omega / h^2``, capped at ``0.25/h``."""
+    from scipy.optimize import minimize_scalar
+
+    w = prefilter_bandwidth(1, h, omega, sine)
+    analytic = min((16.0 * omega / h**2) ** (1.0 / 3.0), 0.25 / h)
+    assert w == pytest.approx(analytic, rel=1e-12) and w > 0
+    # the least of the modelled sum, found numerically, over a wide bracket
+    total = lambda x: sum(prefilter_errors(1, h, omega, sine, math.exp(x)))  # noqa: E731
+    found = minimize_scalar(total, bounds=(math.log(1e-3 * sine), math.log(1e3 / h)))
+    unbounded = math.exp(found.x)
+    assert unbounded == pytest.approx((16.0 * omega / h**2) ** (1.0 / 3.0), rel=1e-4)
+    lag, bias = prefilter_errors(1, h, omega, sine, unbounded)
+    assert lag / bias == pytest.approx(2.0, rel=1e-3)  # m : p = 2 : 1 at the optimum
+    # the modelled lag is the exact one of 1/(1 + s/w)^2 at sine << w (within 1 %)
+    exact = abs(1.0 - 1.0 / (1.0 + 1j * sine / w) ** 2)
+    assert prefilter_errors(1, h, omega, sine, w)[0] == pytest.approx(exact, rel=0.01)
+
+
+def _first_order_findings() -> Findings:
+    """A tank's findings at n = 1 (dy/dt = -0.2 y + 0.1 u; the step test settled), made by
+    hand: the design alone, no FMU."""
+    step = StepTest(0.6, True, 0.09, 3.0, 12.0, 20.0)
+    points = (
+        OperatingPoint(0.1, 0.63, 1, 0.1, (-0.3,), ((-0.3 + 0j),), 0.01, (0.3, 1.0)),
+        OperatingPoint(0.3, 1.1, 1, 0.1, (-0.18,), ((-0.18 + 0j),), 0.01, (0.3, 1.0)),
+    )
+    return Findings(
+        sample_time=0.02, y0=0.0, u_rest=0.0, order=1, input_gain=0.1, chain=(-0.24,),
+        poles=((-0.24 + 0j),), noise_std=0.0, fit_error={1: 0.01}, doublet=(0.3, 1.0),
+        restore="instance", runs=10, step_test=step, move=0.4, points=points,
+        holding=((0.0, 0.0), (0.1, 0.63), (0.3, 1.1)),
+    )  # fmt: skip
+
+
+def test_a_first_order_design_has_a_prefilter(tmp_path):
+    """The design at n = 1 (it failed: ``reference.bandwidth must be a finite number > 0,
+    got 0.0``): the prefilter at the optimum of its two errors, a rate limit, no lead."""
+    f = _first_order_findings()
+    d = design(f, TuneRequest(tmp_path / "tank.fmu", u_min=0.0, u_max=2.0, y_step=0.4))
+    assert d.structure.n == 1 and d.bandwidth == pytest.approx(0.75)  # 0.015 / h
+    assert d.reference_bandwidth == pytest.approx(12.5)  # 0.25 / h: the optimum is above it
+    assert d.max_rate > 0 and d.max_accel == 0.0
+    assert d.params.reference.order == 2 and d.params.reference.lead == 0
+    assert bandwidth_floor(f) == pytest.approx(1.0 / 3.0)  # the step test's rise time
+
+
+# --------------------------------------------------------------------------------------
+# a first-order plant FMU, end to end
+
+
+@pytest.fixture(scope="module")
+def tank(tmp_path_factory):
+    """``plant_models/c/drain_tank`` (n = 1, pump in [0, 2] L/s, drains with it off)."""
+    return build_c_fmu(C_SOURCE_DIR / "drain_tank", tmp_path_factory.mktemp("tank"))
+
+
+TANK = {"output": "level", "input": "pump_flow", "u_min": 0.0, "u_max": 2.0}
+
+
+@pytest.fixture(scope="module")
+def tuned_tank(tank):
+    return tune(TuneRequest(tank, y_step=0.2, **TANK))
+
+
+def test_a_first_order_tank_is_commissioned(tuned_tank):
+    """n = 1 found, ``B_1 = 1/(1000 A) = 0.1`` m/L at both points of the move, the check
+    passed, and the built loop (the native controller FMU against the tank) tracks the step
+    to 0.2 m within 1 % and the sine within 10 % (measured 5.5 %), the pump within its range."""
+    r = tuned_tank
+    f = r.findings
+    assert r.passed, r.report()
+    assert f.order == 1 and f.step_test is not None and f.step_test.settled
+    for point in f.points:
+        assert point.input_gain == pytest.approx(0.1, rel=0.05)
+    assert r.design.reference_bandwidth > 0 and r.design.structure.n == 1
+    by = {c.name: c for c in r.checks}
+    step = by["step"].trace
+    assert step["level"][-1] == pytest.approx(0.2, rel=0.01)
+    assert np.all(step["u"] >= 0.0) and np.all(step["u"] <= 2.0)
+    assert by["sine"].metrics["tracking_ratio"] <= 0.1
+    text = r.report()
+    assert "attempt 1 at" in text and "passed" in text
+
+
+# --------------------------------------------------------------------------------------
+# fail fast
+
+
+def test_a_move_the_input_range_cannot_hold_is_refused_at_once(tmp_path):
+    """The motor link with ``u`` in [-0.01, 0.01] V and a step of 0.5 rad (it ran 582 s and
+    printed only ``checking at ...``): refused right after the step test, exit 1, saying
+    what the range holds (the static gain 0.0877 rad/V: at most about 0.0009 rad) and what
+    to change."""
+    from plant_models.c_plants import build_example_plant
+
+    plant = build_example_plant("motor_link", tmp_path)
+    start = time.perf_counter()
+    code, out, err = _cli(
+        "tune", "--plant", str(plant), "--feedback", "angle->y", "--drive", "u->voltage",
+        "--u-min", "-0.01", "--u-max", "0.01", "--y-step", "0.5",
+        "--output", str(tmp_path / "x.toml"),
+    )  # fmt: skip
+    took = time.perf_counter() - start
+    assert code == 1, err
+    assert took < 60.0
+    assert "holds the output at most 0.000" in err and "static gain 0.08" in err
+    assert "--y-step of at most" in err and "--u-min/--u-max" in err
+    assert "the step test" in err  # a progress line names the stage
+    assert "plant time" in err and "wall time" in err
+    assert not (tmp_path / "x.toml").exists() and out == ""
+
+
+def test_max_time_bounds_the_run(tank, tmp_path):
+    """``--max-time``: past it the run stops, exit 1, naming the stage it had reached."""
+    code, _, err = _cli(
+        "tune", "--plant", str(tank), "--feedback", "level->y", "--drive", "u->pump_flow",
+        "--u-min", "0", "--u-max", "2", "--y-step", "0.2", "--max-time", "0.05",
+        "--output", str(tmp_path / "x.toml"),
+    )  # fmt: skip
+    assert code == 1
+    assert "(--max-time 0.05 s) in experiments" in err and "plant time run" in err
+    assert not (tmp_path / "x.toml").exists()
+    with pytest.raises(TuneInputError, match="max_time must be a finite number > 0"):
+        TuneRequest(tank, max_time=0.0)
+
+
+@pytest.mark.slow  # a second commissioning with three checks, about 30 s
+def test_the_retries_stop_at_what_the_plant_needs(tuned_tank, monkeypatch):
+    """Each failed check is retried at 0.6 times the bandwidth, but never below what the
+    identified plant needs (``bandwidth_floor``: here the tank's own time scale); the report
+    lists every attempt, the last one too, and why the retries ended. (The check is made to
+    fail each time, after running: the retry loop is what is tested.)"""
+    import mtn_fmu.commissioning.procedure as procedure
+
+    real = procedure.check
+
+    def failing(*args, **kwargs):
+        runs = real(*args, **kwargs)
+        return [dataclasses.replace(runs[0], passed=False, failures=("made to fail",)), *runs[1:]]
+
+    monkeypatch.setattr(procedure, "check", failing)
+    r = tune(dataclasses.replace(tuned_tank.request))
+    floor = bandwidth_floor(r.findings)
+    assert not r.passed and len(r.attempts) >= 2
+    assert all(omega >= floor for omega, _ in r.attempts)
+    assert r.attempts[-1][0] * 0.6 < floor  # stopped: the next one would be below
+    text = r.report()
+    for i, (omega, _) in enumerate(r.attempts, start=1):
+        assert f"attempt {i} at {omega:.4g} rad/s failed: step" in text
+    assert "below what the identified plant needs" in text
+
+
+# --------------------------------------------------------------------------------------
+# an output that does not settle (an integrator): a safe output range
+
+
+def test_an_integrator_without_a_range_or_a_step_is_refused(c_plant_fmu, tmp_path):
+    """The servo plant (a hydraulic cylinder: an integrator) with neither ``--y-step`` nor
+    ``--y-min``/``--y-max``: its step test does not settle; exit 1 at once asking for a safe
+    output range (the lead-screw stage was driven 2.16 m)."""
+    code, _, err = _cli(
+        "tune", "--plant", str(c_plant_fmu), "--feedback", "piston_pos->y",
+        "--drive", "u->valve_cmd", "--u-min", "-5", "--u-max", "5",
+        "--output", str(tmp_path / "x.toml"),
+    )  # fmt: skip
+    assert code == 1
+    assert "does not settle at a constant input" in err and "--y-min/--y-max" in err
+
+
+def test_the_experiments_keep_to_the_safe_output_range(c_plant_fmu):
+    """With ``y_min``/``y_max`` every experiment stops before the output comes within 5 %
+    of the range of a limit: the step test ends there (without the range it ran to 2
+    ``y_step``); the range is in the report."""
+    from mtn_fmu.commissioning import PlantRunner, identify
+
+    request = TuneRequest(
+        c_plant_fmu, output="piston_pos", input="valve_cmd", u_min=-5.0, u_max=5.0,
+        y_step=0.5, y_min=-0.2, y_max=1.0,
+    )  # fmt: skip
+    with PlantRunner(request, 1e-4) as runner:
+        f = identify(runner, request)
+    test = f.step_test
+    assert test is not None and not test.settled
+    guard = 1.0 - 0.05 * 1.2
+    peak = float(np.max(f.y0 + test.response))
+    assert guard <= peak < guard + 0.02  # ended at the guard (checked every 64 samples)
+    assert float(np.max(np.abs(f.response))) <= 0.25 + 1e-9  # the doublets: within half
+    with pytest.raises(TuneInputError, match="leaves the safe output range"):
+        with PlantRunner(dataclasses.replace(request, y_step=1.0), 1e-4) as runner:
+            identify(runner, dataclasses.replace(request, y_step=1.0))
+    with pytest.raises(TuneInputError, match="y_min must be below y_max"):
+        TuneRequest(c_plant_fmu, y_min=1.0, y_max=0.0)
+
+
+# --------------------------------------------------------------------------------------
+# a plant that fails during an experiment
+
+
+@pytest.fixture(scope="module")
+def fault_plant(tmp_path_factory):
+    from fmus.build_fault_plant import build_fault_plant_fmu
+
+    return build_fault_plant_fmu(tmp_path_factory.mktemp("fault"))
+
+
+@pytest.mark.parametrize(
+    ("mode", "says"),
+    [
+        (1, "fmi2DoStep: fmi2DoStep failed with status 3 (error)"),
+        (2, "returned piston_pos = nan"),
+    ],
+)
+def test_a_plant_failure_is_named_not_diverged(fault_plant, tmp_path, mode, says):
+    """``FaultPlantC`` failing at 0.05 s of plant time (``fmi2Error`` from ``fmi2DoStep``, or
+    NaN outputs): exit 1 naming the call, the experiment (the step test: the rest run is
+    25.6 ms) and the plant time; no "diverged", no advice to change ``--y-step`` (the
+    experiments were cut to 0.4 s and the checks said "diverged")."""
+    code, out, err = _cli(
+        "tune", "--plant", str(fault_plant), "--feedback", "piston_pos->y",
+        "--drive", "u->valve_cmd", "--u-min", "-5", "--u-max", "5", "--y-step", "1",
+        "--set-plant", f"fault_mode={mode}", "--set-plant", "fault_time=0.05",
+        "--output", str(tmp_path / "x.toml"),
+    )  # fmt: skip
+    assert code == 1, err
+    assert "the plant FMU" in err and "in the step test at t = 0.05 s of plant time" in err
+    assert says in err
+    assert "diverged" not in err and "--y-step" not in err.split("mtn-fmu tune:")[-1]
+    assert out == "" and not (tmp_path / "x.toml").exists()
+
+
+def test_a_plant_failure_raises_from_the_library(fault_plant):
+    request = TuneRequest(
+        fault_plant, output="piston_pos", input="valve_cmd", u_min=-5.0, u_max=5.0,
+        y_step=1.0, plant_parameters=(("fault_mode", 2.0), ("fault_time", 0.0)),
+    )  # fmt: skip
+    with pytest.raises(TuneError, match=r"in the rest run at t = 0\.0001 s"):
+        tune(request)
