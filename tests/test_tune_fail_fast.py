@@ -256,27 +256,30 @@ def fault_plant(tmp_path_factory):
 
 
 @pytest.mark.parametrize(
-    ("mode", "says"),
+    ("mode", "at", "says"),
     [
-        (1, "fmi2DoStep: fmi2DoStep failed with status 3 (error)"),
-        (2, "returned piston_pos = nan"),
+        (1, 0.01, "in the rest run at t = 0.01 s of plant time: fmi2DoStep: fmi2DoStep failed "
+         "with status 3 (error). ([ERROR] plant0: fmi2DoStep: fault mode 1"),
+        (2, 0.05, "returned piston_pos = nan in the doublets of 1.5 around u = 0 at t = 0.0501 "
+         "s of plant time (fmi2GetReal)"),
     ],
-)
-def test_a_plant_failure_is_named_not_diverged(fault_plant, tmp_path, mode, says):
-    """``FaultPlantC`` failing at 0.05 s of plant time (``fmi2Error`` from ``fmi2DoStep``, or
-    NaN outputs): exit 1 naming the call, the experiment (the step test: the rest run is
-    25.6 ms) and the plant time; no "diverged", no advice to change ``--y-step`` (the
-    experiments were cut to 0.4 s and the checks said "diverged")."""
+)  # fmt: skip
+def test_a_plant_failure_is_named_not_diverged(fault_plant, tmp_path, mode, at, says):
+    """``FaultPlantC`` failing (``fmi2Error`` from ``fmi2DoStep`` at 10 ms, in the rest run
+    of 25.6 ms; NaN outputs from 50 ms, in the doublets: the step test reached twice the
+    step before): exit 1 naming the call, the experiment and the plant time, the FMU's own
+    message quoted; no "diverged", no advice to change ``--y-step`` (the experiments were
+    cut short and the checks said "diverged")."""
     code, out, err = _cli(
         "tune", "--plant", str(fault_plant), "--feedback", "piston_pos->y",
         "--drive", "u->valve_cmd", "--u-min", "-5", "--u-max", "5", "--y-step", "1",
-        "--set-plant", f"fault_mode={mode}", "--set-plant", "fault_time=0.05",
+        "--set-plant", f"fault_mode={mode}", "--set-plant", f"fault_time={at}",
         "--output", str(tmp_path / "x.toml"),
     )  # fmt: skip
     assert code == 1, err
-    assert "the plant FMU" in err and "in the step test at t = 0.05 s of plant time" in err
-    assert says in err
-    assert "diverged" not in err and "--y-step" not in err.split("mtn-fmu tune:")[-1]
+    message = err.split("mtn-fmu tune: ")[-1]
+    assert message.startswith("the plant FMU ") and says in message
+    assert "diverged" not in err and "--y-step" not in message
     assert out == "" and not (tmp_path / "x.toml").exists()
 
 

@@ -257,8 +257,8 @@ def _doublets(
         else:
             base = runner.run(np.full(total, u_op))
             y = runner.run(u_op + v)
-        if len(y) < len(base):  # ended part way (FMI 3.0): treated as leaving the range
-            break
+        if len(y) < total + 1 or len(base) < total + 1:  # ended part way (past the safe
+            break  # output range, or FMI 3.0's terminate): treated as leaving the range
         if not np.all((bounds[0] < y) & (y < bounds[1])):
             break  # the output left the safe range: the last one that did not is taken
         d = y - base
@@ -323,6 +323,7 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
     noise = _noise_std(rest)
     y0 = float(rest[0])
     bounds = _output_bounds(request, y0)
+    runner.bounds = bounds  # every run ends at the first sample past them
     orders = [request.order] if request.order is not None else [1, 2, 3, 4]
     up, down = request.u_max - u0, u0 - request.u_min
     room = max(up, down)

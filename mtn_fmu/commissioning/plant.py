@@ -89,6 +89,8 @@ class PlantRunner:
         self.experiment = "an experiment"
         #: the run's wall-time budget (:class:`~mtn_fmu.commissioning.clock.Clock`), if any
         self.clock: Any = None
+        #: the output range a run ends outside of (at the first sample past it)
+        self.bounds = (-math.inf, math.inf)
 
     def _instantiate(self) -> Any:
         """A new instance, initialised with the request's plant start values."""
@@ -127,7 +129,7 @@ class PlantRunner:
         ``u`` is clipped to ``[u_min, u_max]`` (no experiment leaves the range; what was
         applied is kept in :attr:`applied`). ``stop(k, y)``, asked every 64 samples with
         the output so far (``y[:k + 1]``), ends the run early: the result is then
-        ``y[:k + 1]``."""
+        ``y[:k + 1]``; so does an output outside :attr:`bounds`, at the first such sample."""
         req = self.request
         self.runs += 1
         u = np.clip(np.asarray(u, dtype=float), req.u_min, req.u_max)
@@ -162,6 +164,8 @@ class PlantRunner:
                 y[k + 1] = get([self.vr_out])[0]
                 self.samples += 1
                 self._finite(y[k + 1], (k + 1) * h)
+                if not self.bounds[0] < y[k + 1] < self.bounds[1]:
+                    return y[: k + 2]  # past the safe output range: the run ends here
                 if (k + 1) % 256 == 0 and self.clock is not None:
                     self.clock.plant_time += 256 * h
                     self.clock.check()
@@ -184,7 +188,7 @@ class PlantRunner:
         """Raise :class:`PlantFailureError` for a non-finite output."""
         if not math.isfinite(value):
             raise PlantFailureError(
-                f"the plant FMU returned {self.request.output} = {value!r} in "
+                f"the plant FMU returned {self.request.output} = {float(value)!r} in "
                 f"{self.experiment} at t = {t:.6g} s of plant time "
                 f"(fmi{self.version}Get{'Float64' if self.version == 3 else 'Real'})"
             )
