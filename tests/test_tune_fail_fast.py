@@ -290,3 +290,24 @@ def test_a_plant_failure_raises_from_the_library(fault_plant):
     )  # fmt: skip
     with pytest.raises(TuneError, match=r"in the rest run at t = 0\.0001 s"):
         tune(request)
+
+
+@pytest.mark.slow  # the experiments, the controller's build and one check: about 20 s
+@pytest.mark.parametrize(
+    ("mode", "says"),
+    [
+        (1, "an FMU failed in the check's run 'step': co-simulation stopped at t = 0.5"),
+        (2, "the plant FMU returned a non-finite piston_pos in the check's run 'step'"),
+    ],
+)
+def test_a_plant_failure_in_the_check_is_named_not_diverged(fault_plant, mode, says):
+    """The fault at 0.5 s, after every experiment's end (each runs from t = 0, the longest
+    0.3 s): the check's first run meets it, and the run stops there naming it, instead of
+    five retries of "diverged" runs and the advice of a smaller --y-step."""
+    request = TuneRequest(
+        fault_plant, output="piston_pos", input="valve_cmd", u_min=-5.0, u_max=5.0,
+        y_step=1.0, plant_parameters=(("fault_mode", float(mode)), ("fault_time", 0.5)),
+    )  # fmt: skip
+    with pytest.raises(TuneError) as caught:
+        tune(request)
+    assert says in str(caught.value) and "fault mode" in str(caught.value)

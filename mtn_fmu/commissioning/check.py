@@ -7,6 +7,7 @@ cases: measurement noise, a sample of extra delay, the input gain times 0.5 and 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from mtn_fmu.commissioning.design import (
 from mtn_fmu.commissioning.identification import (
     Findings,
 )
+from mtn_fmu.commissioning.plant import PlantFailureError
 from mtn_fmu.commissioning.request import (
     CHECK_SAMPLES,
     TuneRequest,
@@ -181,6 +183,13 @@ def _check_runs(
     ]
 
 
+#: A co-simulation stopped by a call that failed (``fmi2Error``, ``fmi2Fatal``; FMI 3.0
+#: alike), not one that an FMU refused (``fmi2Discard``: a diverging loop).
+_FAILED_CALL = re.compile(r"status [34] \((error|fatal)\)")
+
+#: The controller refusing a non-finite input: the plant's output (its only FMU input).
+_NON_FINITE = re.compile(r"controller: .*non-finite input")
+
 #: The runs the saturation criterion judges (it is printed for all).
 SATURATION_JUDGED = ("step", "sine")
 
@@ -238,9 +247,29 @@ def check(
             )
         except CosimulationError as exc:
             at = float(exc.partial["time"][-1]) if exc.partial is not None else None
+            if _FAILED_CALL.search(str(exc)):  # fmi2Error/fmi2Fatal: an FMU failed, not the loop
+                raise PlantFailureError(
+                    f"an FMU failed in the check's run {name!r}: {exc}"
+                ) from exc
+            partial = exc.partial
+            if _NON_FINITE.search(str(exc)) or (
+                partial is not None
+                and len(partial)
+                and not np.all(np.isfinite(partial[request.output]))
+            ):  # the plant's output went non-finite: the plant failed, the loop did not diverge
+                raise PlantFailureError(
+                    f"the plant FMU returned a non-finite {request.output} in the check's run "
+                    f"{name!r}: {exc}"
+                ) from exc
             out.append(CheckRun(name, False, (f"diverged ({exc})",), {}, at, exc.partial))
             continue
         y, r, u = result[request.output], result["y_ref"], result["u"]
+        bad = np.flatnonzero(~np.isfinite(y))
+        if len(bad):
+            raise PlantFailureError(
+                f"the plant FMU returned {request.output} = {float(y[bad[0]])!r} in the check's "
+                f"run {name!r} at t = {float(result['time'][bad[0]]):.6g} s of plant time"
+            )
         error = np.abs(y - r)
         metrics = {
             "rmse": result.metrics().rmse,
