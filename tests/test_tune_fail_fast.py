@@ -96,6 +96,31 @@ def test_a_first_order_design_has_a_prefilter(tmp_path):
     assert bandwidth_floor(f) == pytest.approx(1.0 / 3.0)  # the step test's rise time
 
 
+def test_no_design_step_simulates_more_than_the_check(monkeypatch):
+    """``shaped_demand`` at a slow shaping (the bisection's low end; the lead-screw stage's
+    design hung there, millions of samples in Python per step) simulates at most the
+    check's step run, :data:`CHECK_SAMPLES` samples, and still measures the move's peak
+    demand (it is at its start: the full rate at once, for a rate limiter)."""
+    import mtn_fmu.commissioning.design as design_module
+    from mtn_fmu.commissioning.request import CHECK_SAMPLES
+
+    steps = []
+
+    class Counting(design_module.TrajectoryShaper):
+        def step(self, *args, **kwargs):
+            steps.append(1)
+            return super().step(*args, **kwargs)
+
+    monkeypatch.setattr(design_module, "TrajectoryShaper", Counting)
+    f = _first_order_findings()
+    slow = design_module.shaped_demand(f, 12.5, 1e-6, 0.0, 0.4)  # 4e5 s: 2e7 samples
+    assert len(steps) == CHECK_SAMPLES
+    assert slow == pytest.approx(1e-6, rel=0.01)  # B_1 (u - u_hold) = the rate, at once
+    steps.clear()
+    fast = design_module.shaped_demand(f, 12.5, 0.1, 0.0, 0.4)  # 4 s: 200 samples and more
+    assert len(steps) < 1000 and fast == pytest.approx(0.1, rel=0.01)
+
+
 # --------------------------------------------------------------------------------------
 # a first-order plant FMU, end to end
 
@@ -132,6 +157,19 @@ def test_a_first_order_tank_is_commissioned(tuned_tank):
     assert by["sine"].metrics["tracking_ratio"] <= 0.1
     text = r.report()
     assert "attempt 1 at" in text and "passed" in text
+
+
+def test_the_safe_output_range_is_reported_and_written(tuned_tank, tmp_path):
+    """``y_min``/``y_max`` and ``max_time`` in the report and the ``[tune]`` table, with
+    every attempt's bandwidth."""
+    from mtn_fmu.commissioning import write_tuned_parameters
+
+    request = dataclasses.replace(tuned_tank.request, y_min=-0.05, y_max=0.9, max_time=300.0)
+    result = dataclasses.replace(tuned_tank, request=request)
+    assert "safe output range [-0.05, 0.9]" in result.report()
+    text = write_tuned_parameters(result, tmp_path / "tank.toml").read_text()
+    assert "y_limits = [-0.05, 0.9]" in text and "max_time = 300.0" in text
+    assert f"attempts_bandwidth = [{tuned_tank.design.bandwidth!r}]" in text
 
 
 # --------------------------------------------------------------------------------------

@@ -293,9 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="lower end of the safe output range: every experiment stops before it (needed "
         "for an output that does not settle, an integrator, without --y-step)",
     )
-    tu.add_argument(
-        "--y-max", type=float, default=None, help="upper end of the safe output range"
-    )
+    tu.add_argument("--y-max", type=float, default=None, help="upper end of the safe output range")
     tu.add_argument(
         "--max-time",
         type=float,
