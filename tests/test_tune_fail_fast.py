@@ -17,6 +17,7 @@ import contextlib
 import dataclasses
 import io
 import math
+import re
 import time
 
 import numpy as np
@@ -195,7 +196,8 @@ def test_a_move_the_input_range_cannot_hold_is_refused_at_once(tmp_path):
     assert took < 60.0
     assert "holds the output at most 0.000" in err and "static gain 0.08" in err
     assert "--y-step of at most" in err and "--u-min/--u-max" in err
-    assert "the step test" in err  # a progress line names the stage
+    assert "\n  the step test ... [plant time 0.256 s, wall time" in err  # its progress line
+    assert "the step test to the end of the input range ..." in err  # what it then measured
     assert "plant time" in err and "wall time" in err
     assert not (tmp_path / "x.toml").exists() and out == ""
 
@@ -208,7 +210,9 @@ def test_max_time_bounds_the_run(tank, tmp_path):
         "--output", str(tmp_path / "x.toml"),
     )  # fmt: skip
     assert code == 1
-    assert "(--max-time 0.05 s) in experiments" in err and "plant time run" in err
+    stage = r"(experiments|the rest run|the step test)"  # where 0.05 s ends, on this machine
+    assert re.search(rf"\(--max-time 0\.05 s\) in {stage}", err), err
+    assert "s of plant time run: give a larger --max-time" in err
     assert not (tmp_path / "x.toml").exists()
     with pytest.raises(TuneInputError, match="max_time must be a finite number > 0"):
         TuneRequest(tank, max_time=0.0)

@@ -47,7 +47,7 @@ class Clock:
 
     def enter(self, stage: str) -> None:
         """Begin ``stage``: check the budget, then print a progress line for it."""
-        self.stage = stage
+        self.stage = stage.strip().removesuffix("...").strip()
         self.check()
         self.say(stage)
 

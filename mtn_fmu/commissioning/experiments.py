@@ -133,6 +133,14 @@ def _step_test(
     return StepTest(amplitude, False, change, max(rise, h), k * h, k * h, finite)
 
 
+def _begin(runner: PlantRunner, experiment: str) -> None:
+    """Name the experiment that runs next (in a plant failure's message) and, with a
+    clock, check the run's budget and print a progress line for it."""
+    runner.experiment = experiment
+    if runner.clock is not None:
+        runner.clock.enter(f"  {experiment} ...")
+
+
 def _output_bounds(request: TuneRequest, y0: float) -> tuple[float, float]:
     """The output range the experiments keep to: ``[y_min, y_max]`` less
     :data:`OUTPUT_GUARD` of it at each end (``y0`` must be inside it), or unbounded."""
@@ -179,7 +187,7 @@ def _check_reach(
     linear = abs(gain * (end - request.u_rest))
     if move <= MOVE_MARGIN * linear:
         return
-    runner.experiment = "the step test to the end of the input range"
+    _begin(runner, "the step test to the end of the input range")
     full = _step_test(runner, request, y0, noise, end - request.u_rest, 2.0 * move, bounds)
     if not full.settled:  # past twice the move, or still moving: it holds more
         return
@@ -242,7 +250,7 @@ def _doublets(
     h = runner.h
     count = first
     lead = 0 if lead_in is None else len(lead_in)
-    runner.experiment = f"the doublets of {amplitude:.4g} around u = {u_op:.4g}"
+    _begin(runner, f"the doublets of {amplitude:.4g} around u = {u_op:.4g}")
     base_all = None
     if lead_in is not None:
         base_all = runner.run(np.concatenate([lead_in, np.full(6 * longest, u_op)]))
@@ -318,7 +326,7 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
     h = runner.h
     u0 = request.u_rest
     span = request.u_max - request.u_min
-    runner.experiment = "the rest run"
+    _begin(runner, "the rest run")
     rest = runner.run(np.full(REST_SAMPLES, u0))
     noise = _noise_std(rest)
     y0 = float(rest[0])
@@ -330,7 +338,7 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
     direction = 1.0 if up >= down else -1.0
     move = request.y_step
     limit = 2.0 * move if move is not None else math.inf
-    runner.experiment = "the step test"
+    _begin(runner, "the step test")
     test = _step_test(runner, request, y0, noise, direction * DOUBLET * room, limit, bounds)
     at_bound = not bounds[0] < y0 + test.change < bounds[1]
     if (
@@ -352,7 +360,7 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
         )
     derived = move is None
     if derived and test.settled:
-        runner.experiment = "the step test at 80 % of the input range"
+        _begin(runner, "the step test at 80 % of the input range")
         big = _step_test(runner, request, y0, noise, direction * 0.8 * room, math.inf, bounds)
         held = big.change if big.settled else test.change
         move = max(0.5 * abs(held), 1000.0 * noise)
