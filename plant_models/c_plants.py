@@ -233,6 +233,21 @@ def _tank_gain(p: Mapping[str, float], y: float) -> float:
     return p["K_p"] / (p["tau_p"] * _tank_area(p, y))
 
 
+def _drain_rhs(p: Mapping[str, float], x: Sequence[float], u: float) -> list[float]:
+    inflow = min(max(u, 0.0), p["q_max"]) / 1000.0  # L/s -> m^3/s
+    return [(inflow - p["c_out"] * math.sqrt(max(x[0], 0.0))) / p["area"]]
+
+
+def _drain_rest(p: Mapping[str, float], y: float) -> tuple[list[float], float]:
+    return [y], 1000.0 * p["c_out"] * math.sqrt(y)
+
+
+def _drain_gain(p: Mapping[str, float], y: float) -> float:
+    # B_1 = 1/(1000 A), the same everywhere (the input in L/s)
+    del y
+    return 1.0 / (1000.0 * p["area"])
+
+
 @dataclass(frozen=True)
 class Linearisation:
     """A plant linearised at rest at an output: the chain form (7) of the linear model."""
@@ -377,6 +392,23 @@ EXAMPLE_PLANTS: Mapping[str, ExamplePlant] = MappingProxyType(
                 gain=_tank_gain,
                 rhs=_tank_rhs,
                 rest=_tank_rest,
+            ),
+            ExamplePlant(
+                name="drain_tank",
+                description=(
+                    "tank filled by a one-sided pump and drained through a free outlet "
+                    "(Torricelli), starts empty; n = 1"
+                ),
+                input="pump_flow",
+                output="level",
+                order=1,
+                u_limits=(0.0, 2.0),
+                operating_range=(0.0, 0.9),
+                nominal_output=0.5,
+                gain=_drain_gain,
+                rhs=_drain_rhs,
+                rest=_drain_rest,
+                one_sided=True,
             ),
         )
     }

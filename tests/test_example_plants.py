@@ -172,6 +172,16 @@ def tank_rhs(p: Mapping[str, float]) -> Rhs:
     return rhs
 
 
+def drain_rhs(p: Mapping[str, float]) -> Rhs:
+    """The drain tank of its README: a one-sided pump in L/s, Torricelli's outlet."""
+
+    def rhs(t: float, x: NDArray[np.float64], flow: float) -> NDArray[np.float64]:
+        inflow = min(max(flow, 0.0), p["q_max"]) / 1000.0
+        return np.array([(inflow - p["c_out"] * math.sqrt(max(x[0], 0.0))) / p["area"]])
+
+    return rhs
+
+
 REFERENCES: dict[str, Callable[[Mapping[str, float]], Rhs]] = {
     "motor_link": motor_link_rhs,
     "n2_nonlinear": arm_rhs,
@@ -179,6 +189,7 @@ REFERENCES: dict[str, Callable[[Mapping[str, float]], Rhs]] = {
     "thermal_oven": oven_rhs,
     "gravity_arm": gravity_arm_rhs,
     "conical_tank": tank_rhs,
+    "drain_tank": drain_rhs,
 }
 
 #: The states' start parameters and the outputs that show the states, per plant.
@@ -189,6 +200,7 @@ START_NAMES = {
     "thermal_oven": ("temperature_0", "element_temperature_0"),
     "gravity_arm": ("angle_0", "rate_0", "current_0"),
     "conical_tank": ("level_0", "pump_flow_0"),
+    "drain_tank": ("level_0",),
 }
 STATE_OUTPUTS = {
     "motor_link": ("angle", "rate", "current"),
@@ -197,6 +209,7 @@ STATE_OUTPUTS = {
     "thermal_oven": ("temperature", "element_temperature"),
     "gravity_arm": ("angle", "rate", "current"),
     "conical_tank": ("level", "pump_flow"),
+    "drain_tank": ("level",),
 }
 
 #: Open-loop experiments: start values, the input as a function of time, hold, length.
@@ -213,6 +226,7 @@ EXPERIMENTS: dict[str, tuple[dict[str, float], Callable[[NDArray], NDArray], flo
     ),
     "gravity_arm": ({}, lambda t: 8.0 + 3.0 * np.sin(4.0 * t), 1e-3, 2.0),
     "conical_tank": ({"level_0": 0.25}, lambda t: 5.0 + 3.0 * np.sin(0.2 * t), 1e-2, 60.0),
+    "drain_tank": ({"level_0": 0.2}, lambda t: 1.0 + 0.8 * np.sin(0.5 * t), 1e-2, 20.0),
 }
 
 
@@ -663,7 +677,7 @@ def test_new_plants_linearisations_are_the_readmes() -> None:
     assert arm == pytest.approx(3.7315, rel=1e-4)
 
 
-@pytest.mark.parametrize("name", ["thermal_oven", "gravity_arm", "conical_tank"])
+@pytest.mark.parametrize("name", ["thermal_oven", "gravity_arm", "conical_tank", "drain_tank"])
 def test_the_rest_input_holds_the_fmu(make, name: str) -> None:
     """Started at the registry's rest state for the nominal output, with its input held,
     the FMU stays there (for 200 steps: 100 s of the oven, 0.2 s of the arm, 2 s of the tank)."""
@@ -723,6 +737,8 @@ BAD_PARAMETERS = [
     ("gravity_arm", {"k_var": 1.0}, "k_var must be < 1"),
     ("conical_tank", {"tau_p": 0.0}, "parameter tau_p must be finite and > 0"),
     ("conical_tank", {"level_0": math.inf}, "parameter level_0 must be finite"),
+    ("drain_tank", {"area": 0.0}, "parameter area must be finite and > 0"),
+    ("drain_tank", {"level_0": -0.1}, "parameter level_0 must be >= 0"),
 ]  # fmt: skip
 
 
@@ -756,7 +772,9 @@ def test_reset_repeats_the_run(make, name: str) -> None:
     np.testing.assert_array_equal(plant.run(u, h), first)
 
 
-@pytest.mark.parametrize("name", ["motor_link", "thermal_oven", "gravity_arm", "conical_tank"])
+@pytest.mark.parametrize(
+    "name", ["motor_link", "thermal_oven", "gravity_arm", "conical_tank", "drain_tank"]
+)
 def test_plants_without_fmu_state(make, name: str) -> None:
     plant = make(name)
     plant.initialize()

@@ -122,6 +122,29 @@ def test_no_design_step_simulates_more_than_the_check(monkeypatch):
     assert len(steps) < 1000 and fast == pytest.approx(0.1, rel=0.01)
 
 
+def test_an_unstable_loop_of_the_model_does_not_lower_the_bandwidth(monkeypatch, tmp_path):
+    """The noise's bound lowers the bandwidth while the ``u`` ripple is too large; a loop of
+    the identified model that is unstable (ripple ``inf``; the lead-screw stage) is no
+    noise bound: the design stays at its top at once (it lowered by 0.9 steps to 1e-3 of
+    it), and the check judges. A ripple too large everywhere stops at the plant's floor."""
+    import mtn_fmu.commissioning.design as design_module
+
+    f = _first_order_findings()
+    request = TuneRequest(tmp_path / "tank.fmu", u_min=0.0, u_max=2.0, y_step=0.4)
+    calls = []
+
+    def unstable(*args, **kwargs):
+        calls.append(1)
+        return math.inf
+
+    monkeypatch.setattr(design_module, "u_noise", unstable)
+    d = design(f, request)
+    assert len(calls) == 1 and d.bandwidth == pytest.approx(0.75) and "noise" not in d.limits
+    monkeypatch.setattr(design_module, "u_noise", lambda *args, **kwargs: 1e9)
+    d = design(f, request)
+    assert d.limits["noise"] == pytest.approx(bandwidth_floor(f)) == d.bandwidth
+
+
 # --------------------------------------------------------------------------------------
 # a first-order plant FMU, end to end
 

@@ -5,12 +5,18 @@ The modules, in the order the procedure runs them: :mod:`~.request` (what the us
 the errors), :mod:`~.plant` (the plant FMU open loop), :mod:`~.experiments` (what is run
 on it), :mod:`~.identification` and :mod:`~.design` (pure NumPy: arrays in, records out),
 :mod:`~.check` (the design in co-simulation), :mod:`~.report` (the result, its figure and
-its parameters file), :mod:`~.procedure` (:func:`tune`, the whole). The modules
+its parameters file), :mod:`~.procedure` (:func:`tune`, the whole), :mod:`~.clock` (its
+wall-time budget, ``max_time``, and its progress lines). The modules
 ``design`` and ``check`` keep their functions of the same names to themselves (the
 package would otherwise hide the module behind the function).
 
 The plant is a black box: :func:`tune` knows only the FMU, the connections and the user's
-limits (:class:`TuneRequest`). It
+limits (:class:`TuneRequest`: the input range, optionally a safe output range ``y_min``,
+``y_max`` that every experiment stops short of). It fails fast: a plant FMU that refuses a
+call or returns a non-finite output is named (:class:`PlantFailureError`: the call, the
+experiment, the plant time); a move the input range cannot hold is refused right after the
+step test; an output that does not settle at a constant input needs ``y_min``/``y_max`` or
+``y_step``; the whole run is bounded by ``max_time`` of wall time. It
 
 1. **experiments** on the plant from its initial state each time (FMU state get/set where
    the FMU supports it, a fresh instance where it does not), every input clipped to
@@ -38,7 +44,8 @@ limits (:class:`TuneRequest`). It
    at its limit on at most 1 % of the samples where the reference moves, and the
    robustness cases of the margins study that do not need the plant's constants:
    measurement noise, a sample of extra delay, the plant's input gain times 0.5 and 2
-   (through a scaled drive). A design that fails is retried at a lower bandwidth; the one
+   (through a scaled drive). A design that fails is retried at a lower bandwidth, never below what the
+   identified plant needs (its unstable pole, its own time scale); the one
    that passed most runs is kept; if none passes, the result says what failed.
 
 :func:`write_tuned_parameters` writes the result as a TOML file of FMU parameter values by
@@ -56,7 +63,7 @@ from mtn_fmu.commissioning.check import CheckRun
 from mtn_fmu.commissioning.design import Design
 from mtn_fmu.commissioning.experiments import identify
 from mtn_fmu.commissioning.identification import Findings, OperatingPoint, StepTest
-from mtn_fmu.commissioning.plant import PlantRunner
+from mtn_fmu.commissioning.plant import PlantFailureError, PlantRunner
 from mtn_fmu.commissioning.procedure import tune
 from mtn_fmu.commissioning.report import TuneResult, write_tuned_parameters
 from mtn_fmu.commissioning.request import DEFAULT_BANDWIDTH, TuneError, TuneInputError, TuneRequest
@@ -67,6 +74,7 @@ __all__ = [
     "Design",
     "Findings",
     "OperatingPoint",
+    "PlantFailureError",
     "PlantRunner",
     "StepTest",
     "TuneError",
