@@ -456,8 +456,9 @@ def test_declared_fmi_features(descriptions: dict[str, ModelDescription]) -> Non
         "thermal_oven": 0.5,
         "gravity_arm": 1e-3,
         "conical_tank": 1e-2,
+        "drain_tank": 1e-2,
     }
-    for name in ("thermal_oven", "gravity_arm", "conical_tank"):  # the new ones: no state
+    for name in ("thermal_oven", "gravity_arm", "conical_tank", "drain_tank"):  # no state
         assert not cs[name].canGetAndSetFMUstate and not cs[name].canSerializeFMUstate
 
 

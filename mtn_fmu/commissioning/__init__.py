@@ -44,8 +44,8 @@ step test; an output that does not settle at a constant input needs ``y_min``/``
    at its limit on at most 1 % of the samples where the reference moves, and the
    robustness cases of the margins study that do not need the plant's constants:
    measurement noise, a sample of extra delay, the plant's input gain times 0.5 and 2
-   (through a scaled drive). A design that fails is retried at a lower bandwidth, never below what the
-   identified plant needs (its unstable pole, its own time scale); the one
+   (through a scaled drive). A design that fails is retried at a lower bandwidth, never
+   below what the identified plant needs (its unstable pole, its own time scale); the one
    that passed most runs is kept; if none passes, the result says what failed.
 
 :func:`write_tuned_parameters` writes the result as a TOML file of FMU parameter values by
