@@ -226,7 +226,7 @@ EXPERIMENTS: dict[str, tuple[dict[str, float], Callable[[NDArray], NDArray], flo
     ),
     "gravity_arm": ({}, lambda t: 8.0 + 3.0 * np.sin(4.0 * t), 1e-3, 2.0),
     "conical_tank": ({"level_0": 0.25}, lambda t: 5.0 + 3.0 * np.sin(0.2 * t), 1e-2, 60.0),
-    "drain_tank": ({"level_0": 0.2}, lambda t: 1.0 + 0.8 * np.sin(0.5 * t), 1e-2, 20.0),
+    "drain_tank": ({"level_0": 0.3}, lambda t: 1.6 + 0.3 * np.sin(0.5 * t), 1e-2, 20.0),
 }
 
 
@@ -253,11 +253,15 @@ def rel_err(actual: NDArray[np.float64], expected: NDArray[np.float64]) -> float
 def chain_input_gain(rhs: Rhs, x: NDArray[np.float64], u: float, n: int) -> float:
     """``B_n = d(dz_n/dt)/du`` at ``(x, u)`` by finite differences of the reference model.
 
-    ``z_n`` is ``dx_1/dt`` for ``n = 2`` and ``dx_2/dt`` for ``n = 3`` (``x_2 = dx_1/dt``
-    there; neither depends on ``u``); ``dz_n/dt`` is its derivative along the flow, by a
-    central difference along ``dx/dt``. ``dz_n/dt`` is affine in ``u``, so the difference in
-    ``u`` is exact (inside the oven's heater range).
+    ``z_1`` is ``x_1`` for ``n = 1`` (``B_1 = d(dx_1/dt)/du``); ``z_n`` is ``dx_1/dt`` for
+    ``n = 2`` and ``dx_2/dt`` for ``n = 3`` (``x_2 = dx_1/dt`` there; neither depends on
+    ``u``); ``dz_n/dt`` is its derivative along the flow, by a central difference along
+    ``dx/dt``. ``dz_n/dt`` is affine in ``u``, so the difference in ``u`` is exact (inside
+    the oven's heater range).
     """
+
+    if n == 1:  # dz_1/dt = dx_1/dt itself (inside the drain tank's pump range)
+        return float(rhs(0.0, x, u + 0.1)[0] - rhs(0.0, x, u - 0.1)[0]) / 0.2
 
     def z_n(state: NDArray[np.float64]) -> float:
         return float(rhs(0.0, state, 0.0)[0] if n == 2 else rhs(0.0, state, 0.0)[1])
