@@ -218,8 +218,10 @@ def _fit_chain(
     target = df[:, order]
     keep = list(range(0 if static else 1, order))
     theta = np.zeros(order + 1)
-    for _ in range(order):
-        if not keep:
+    for attempt in range(order):
+        # keep is empty from the start at n = 1 without its static term (an integrator):
+        # B_n alone is fitted (it was left 0)
+        if not keep and attempt > 0:
             break
         phi = np.column_stack([df[:, keep], vf])
         coef, *_ = np.linalg.lstsq(phi, target, rcond=None)
