@@ -376,3 +376,52 @@ def test_a_plant_failure_in_the_check_is_named_not_diverged(fault_plant, mode, s
     with pytest.raises(TuneError) as caught:
         tune(request)
     assert says in str(caught.value) and "fault mode" in str(caught.value)
+
+
+# --------------------------------------------------------------------------------------
+# an integrator at n = 1: the lead-screw stage
+
+
+def test_an_integrator_is_fitted_at_n1_without_its_static_term():
+    """``dy/dt = B u`` (a pole at the origin): fitted at n = 1 with ``a_1`` fixed at 0 (what
+    ``_refine`` does with an unstable pole too slow to have shown), ``B`` is found; it was
+    left 0 (no coefficient to keep, no fit), and the design refused "the identified input
+    gain is 0.0"."""
+    from mtn_fmu.commissioning.identification import _doublet, _fit_chain
+
+    h, b, count = 1e-3, 0.0078, 2000
+    v = _doublet(count, 7.2, 6 * count)
+    d = np.concatenate([[0.0], np.cumsum(b * h * v)])  # exact for the held input
+    chain, gain, error = _fit_chain(d, v, 1, h, 4.0 / (count * h), static=False)
+    assert chain == (0.0,) and gain == pytest.approx(b, rel=1e-6) and error < 1e-6
+
+
+@pytest.fixture(scope="module")
+def lead_screw(tmp_path_factory):
+    """``tests/fmus/lead_screw_c``: a stage on a lead screw, a DC motor, Coulomb friction, no
+    end stops (0.056 m/s at 7.2 V)."""
+    from pathlib import Path
+
+    source = Path(__file__).resolve().parent / "fmus" / "lead_screw_c"
+    return build_c_fmu(source, tmp_path_factory.mktemp("screw"))
+
+
+@pytest.mark.slow  # the doublets around rest run 16 s of a 1 ms plant: about 80 s
+def test_the_lead_screw_stage_within_a_safe_range(lead_screw):
+    """The lead-screw stage with ``--y-step 2`` hung in the design (the noise loop lowered
+    the bandwidth to 1e-3 of its top, ``shaped_demand`` simulated millions of samples).
+    With a safe range of [-0.5, 2.5] m: identified as an integrator at the loop's time
+    scale (n = 1, its pole at 0), no experiment past the range's guard, the check passed."""
+    request = TuneRequest(
+        lead_screw, output="position", input="voltage", u_min=-24.0, u_max=24.0, y_step=2.0,
+        y_min=-0.5, y_max=2.5,
+    )  # fmt: skip
+    start = time.perf_counter()
+    r = tune(request)
+    assert time.perf_counter() - start < request.max_time
+    f = r.findings
+    assert r.passed, r.report()
+    assert f.order == 1 and f.poles == (0j,) and f.input_gain == pytest.approx(0.00776, rel=0.01)
+    test = f.step_test
+    assert test is not None and not test.settled
+    assert float(np.max(test.response)) < 2.5 - 0.05 * 3.0 + 0.01  # ended at the guard
