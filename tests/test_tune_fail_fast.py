@@ -233,8 +233,10 @@ def test_max_time_bounds_the_run(tank, tmp_path):
         "--output", str(tmp_path / "x.toml"),
     )  # fmt: skip
     assert code == 1
-    stage = r"(experiments|the rest run|the step test)"  # where 0.05 s ends, on this machine
-    assert re.search(rf"\(--max-time 0\.05 s\) in {stage}", err), err
+    # where 0.05 s ends depends on the machine: the stage named is one that began
+    found = re.search(r"\(--max-time 0\.05 s\) in (.+), [0-9.e+]+ s of plant time run", err)
+    assert found, err
+    assert re.search(rf"^\s*{re.escape(found.group(1))}\b.* \[plant time", err, re.M), err
     assert "s of plant time run: give a larger --max-time" in err
     assert not (tmp_path / "x.toml").exists()
     with pytest.raises(TuneInputError, match="max_time must be a finite number > 0"):

@@ -65,7 +65,7 @@ class Clock:
         """
         if self.elapsed > self.max_time:
             raise TuneTimeoutError(
-                f"stopped after {self.elapsed:.0f} s of wall time (max_time {self.max_time:g} s) "
+                f"stopped after {self.elapsed:.3g} s of wall time (max_time {self.max_time:g} s) "
                 f"in {self.stage}, {self.plant_time:.4g} s of plant time run: give a larger "
                 "max_time, or a longer sample_time or a smaller y_step for a plant this slow"
             )
