@@ -25,6 +25,10 @@ __all__ = [
 ]
 
 
+#: ``fmi2Discard`` (``fmi3Discard``): a step the plant could not complete, its state valid.
+DISCARD = 2
+
+
 class PlantFailureError(TuneError):
     """The plant FMU failed during an experiment (a refused call, a non-finite output):
     the message names the call, the experiment and the plant time (the CLI exits 1)."""
@@ -121,8 +125,9 @@ class PlantRunner:
         stop: Callable[[int, NDArray[np.float64]], bool] | None = None,
     ) -> NDArray[np.float64]:
         """``y`` at the points ``0 .. len(u)``: ``u[k]`` held over ``[t_k, t_k+1)``. A run
-        that the plant asks to terminate (FMI 3.0) returns what it recorded, then NaN; a
-        call the plant refuses, or a non-finite output, raises :class:`PlantFailureError`
+        that the plant asks to terminate (FMI 3.0) or whose step it discards (a diverging
+        state) returns what it recorded, then NaN; a call that fails (``fmi2Error``,
+        ``fmi2Fatal``, an exception), or a non-finite output, raises :class:`PlantFailureError`
         (naming the call, :attr:`experiment` and the plant time); past the :attr:`clock`'s
         budget, :class:`~mtn_fmu.commissioning.clock.TuneTimeoutError`.
 
@@ -177,6 +182,8 @@ class PlantRunner:
         except Exception as exc:  # the plant refused a call: a plant failure, not a response
             detail = "; ".join(m for m in self.log if "[ERROR]" in m or "[FATAL]" in m)
             self.close()
+            if getattr(exc, "status", None) == DISCARD:  # a step it could not complete (a
+                return y  # diverging state, FMI's fmi2Discard): the record, then NaN
             name = f"fmi{self.version}{call[0].upper()}{call[1:]}"
             raise PlantFailureError(
                 f"the plant FMU failed in {self.experiment} at t = {k * h:.6g} s of plant time: "
