@@ -551,7 +551,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
             y_max=args.y_max,
             max_time=args.max_time,
         )
-        result = tune(request, progress=lambda text: print(text, file=sys.stderr))
+        result = tune(request, progress=lambda text: print(_tune_flags(text), file=sys.stderr))
     except TuneInputError as exc:
         raise UsageError(_tune_flags(str(exc))) from exc
     except TuneError as exc:

@@ -358,6 +358,12 @@ def identify(runner: PlantRunner, request: TuneRequest) -> Findings:
             "and was still moving (an integrating or unstable plant); give the safe output "
             "range y_min/y_max (every experiment then stops before it) or a y_step"
         )
+    no_range = request.y_min is None and request.y_max is None
+    if not test.settled and no_range and runner.clock is not None:
+        runner.clock.say(
+            f"  the output does not settle (an integrating or unstable plant): the experiments "
+            f"keep within 2 y_step = {limit:g} of {y0:.4g}; y_min/y_max give a safe range"
+        )
     derived = move is None
     if derived and test.settled:
         _begin(runner, "the step test at 80 % of the input range")
