@@ -58,6 +58,7 @@ LAYER_OF_MODULE = {
     "test_regress_gate": "studies",
     "test_sweep": "studies",
     "test_tune": "studies",
+    "test_tune_fail_fast": "studies",
 }
 LAYERS = ("core", "fmu", "cosim", "studies")
 

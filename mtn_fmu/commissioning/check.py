@@ -7,6 +7,7 @@ cases: measurement noise, a sample of extra delay, the input gain times 0.5 and 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mtn_fmu.commissioning.clock import Clock
 from mtn_fmu.commissioning.design import (
     CHECK_NOISE,
     LOOP_SHARE,
@@ -26,7 +28,9 @@ from mtn_fmu.commissioning.design import (
 from mtn_fmu.commissioning.identification import (
     Findings,
 )
+from mtn_fmu.commissioning.plant import PlantFailureError
 from mtn_fmu.commissioning.request import (
+    CHECK_SAMPLES,
     TuneRequest,
 )
 from mtn_fmu.cosim import CosimulationError, cosimulate
@@ -62,8 +66,7 @@ class CheckRun:
     trace: NDArray[np.void] | None = field(default=None, repr=False, compare=False)
 
 
-#: The longest step run of the check, and the longest sine run [samples].
-CHECK_SAMPLES = 40_000
+#: The longest sine run of the check [samples] (the longest step run: CHECK_SAMPLES).
 SINE_SAMPLES = 100_000
 
 #: The check's targets: the step's error after settling (over the run's last 10 %), a
@@ -180,6 +183,13 @@ def _check_runs(
     ]
 
 
+#: A co-simulation stopped by a call that failed (``fmi2Error``, ``fmi2Fatal``; FMI 3.0
+#: alike), not one that an FMU refused (``fmi2Discard``: a diverging loop).
+_FAILED_CALL = re.compile(r"status [34] \((error|fatal)\)")
+
+#: The controller refusing a non-finite input: the plant's output (its only FMU input).
+_NON_FINITE = re.compile(r"controller: .*non-finite input")
+
 #: The runs the saturation criterion judges (it is printed for all).
 SATURATION_JUDGED = ("step", "sine")
 
@@ -203,18 +213,24 @@ def check(
     findings: Findings,
     request: TuneRequest,
     controller_fmu: Path,
+    clock: Clock | None = None,
 ) -> list[CheckRun]:
     """Co-simulate the design against the plant FMU on the check's runs. A step run passes
     if it does not diverge and its error over its last 10 % stays within :data:`STEP_TARGET`
     of the step; the sine if its error over its last period (after the transient) stays
     within :data:`SINE_TARGET` of its amplitude; the step and the sine, moreover, if ``u``
     sits at its limit on at most :data:`SATURATION_TARGET` of the samples where the
-    reference moves (``saturated_ratio``, printed for every run)."""
+    reference moves (``saturated_ratio``, printed for every run). ``clock``: the run's
+    wall-time budget, checked before each co-simulation (a progress line each)."""
 
     values = design.values()
     plan = sine_plan(design, findings, request)
     out = []
     for name, reference, stop, options in _check_runs(design, findings, plan):
+        if clock is not None:
+            clock.check()
+            clock.say(f"  the check's run {name!r} ({stop:.4g} s of plant time) ...")
+            clock.plant_time += stop
         try:
             result = cosimulate(
                 controller_fmu,
@@ -231,9 +247,29 @@ def check(
             )
         except CosimulationError as exc:
             at = float(exc.partial["time"][-1]) if exc.partial is not None else None
+            if _FAILED_CALL.search(str(exc)):  # fmi2Error/fmi2Fatal: an FMU failed, not the loop
+                raise PlantFailureError(
+                    f"an FMU failed in the check's run {name!r}: {exc}"
+                ) from exc
+            partial = exc.partial
+            if _NON_FINITE.search(str(exc)) or (
+                partial is not None
+                and len(partial)
+                and not np.all(np.isfinite(partial[request.output]))
+            ):  # the plant's output went non-finite: the plant failed, the loop did not diverge
+                raise PlantFailureError(
+                    f"the plant FMU returned a non-finite {request.output} in the check's run "
+                    f"{name!r}: {exc}"
+                ) from exc
             out.append(CheckRun(name, False, (f"diverged ({exc})",), {}, at, exc.partial))
             continue
         y, r, u = result[request.output], result["y_ref"], result["u"]
+        bad = np.flatnonzero(~np.isfinite(y))
+        if len(bad):
+            raise PlantFailureError(
+                f"the plant FMU returned {request.output} = {float(y[bad[0]])!r} in the check's "
+                f"run {name!r} at t = {float(result['time'][bad[0]]):.6g} s of plant time"
+            )
         error = np.abs(y - r)
         metrics = {
             "rmse": result.metrics().rmse,

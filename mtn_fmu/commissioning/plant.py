@@ -13,14 +13,25 @@ from fmpy.fmi1 import FMICallException
 from numpy.typing import NDArray
 
 from mtn_fmu.commissioning.request import (
+    TuneError,
     TuneInputError,
     TuneRequest,
 )
 from mtn_fmu.cosim.loader import FmuLoadError, extract_fmu, initialize
 
 __all__ = [
+    "PlantFailureError",
     "PlantRunner",
 ]
+
+
+#: ``fmi2Discard`` (``fmi3Discard``): a step the plant could not complete, its state valid.
+DISCARD = 2
+
+
+class PlantFailureError(TuneError):
+    """The plant FMU failed during an experiment (a refused call, a non-finite output):
+    the message names the call, the experiment and the plant time (the CLI exits 1)."""
 
 
 class PlantRunner:
@@ -80,6 +91,12 @@ class PlantRunner:
         #: the samples run, over all experiments, and the runs
         self.samples = 0
         self.runs = 0
+        #: the experiment running (named in a plant failure's message)
+        self.experiment = "an experiment"
+        #: the run's wall-time budget (:class:`~mtn_fmu.commissioning.clock.Clock`), if any
+        self.clock: Any = None
+        #: the output range a run ends outside of (at the first sample past it)
+        self.bounds = (-math.inf, math.inf)
 
     def _instantiate(self) -> Any:
         """A new instance, initialised with the request's plant start values."""
@@ -110,13 +127,16 @@ class PlantRunner:
         stop: Callable[[int, NDArray[np.float64]], bool] | None = None,
     ) -> NDArray[np.float64]:
         """``y`` at the points ``0 .. len(u)``: ``u[k]`` held over ``[t_k, t_k+1)``. A run
-        that the plant refuses part way (or, FMI 3.0, asks to terminate) returns what it
-        recorded, then NaN.
+        that the plant asks to terminate (FMI 3.0) or whose step it discards (a diverging
+        state) returns what it recorded, then NaN; a call that fails (``fmi2Error``,
+        ``fmi2Fatal``, an exception), or a non-finite output, raises :class:`PlantFailureError`
+        (naming the call, :attr:`experiment` and the plant time); past the :attr:`clock`'s
+        budget, :class:`~mtn_fmu.commissioning.clock.TuneTimeoutError`.
 
         ``u`` is clipped to ``[u_min, u_max]`` (no experiment leaves the range; what was
         applied is kept in :attr:`applied`). ``stop(k, y)``, asked every 64 samples with
         the output so far (``y[:k + 1]``), ends the run early: the result is then
-        ``y[:k + 1]``."""
+        ``y[:k + 1]``; so does an output outside :attr:`bounds`, at the first such sample."""
         req = self.request
         self.runs += 1
         u = np.clip(np.asarray(u, dtype=float), req.u_min, req.u_max)
@@ -135,21 +155,52 @@ class PlantRunner:
         fmu, h, v3 = self._fmu, self.h, self.version == 3
         get, set_ = (fmu.getFloat64, fmu.setFloat64) if v3 else (fmu.getReal, fmu.setReal)
         y = np.full(len(u) + 1, np.nan)
+        k, call = 0, "get" + ("Float64" if v3 else "Real")
         try:
             y[0] = get([self.vr_out])[0]
+            self._finite(y[0], 0.0)
             for k, value in enumerate(u):
+                call = "set" + ("Float64" if v3 else "Real")
                 set_([self.vr_in], [float(value)])
+                call = "doStep"
                 done = fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
                 if v3 and done[1]:  # terminateSimulation: the state at t_k+1 is not valid
                     self.close()
                     return y
+                call = "get" + ("Float64" if v3 else "Real")
                 y[k + 1] = get([self.vr_out])[0]
                 self.samples += 1
+                self._finite(y[k + 1], (k + 1) * h)
+                if not self.bounds[0] < y[k + 1] < self.bounds[1]:
+                    return y[: k + 2]  # past the safe output range: the run ends here
+                if (k + 1) % 256 == 0 and self.clock is not None:
+                    self.clock.plant_time += 256 * h
+                    self.clock.check()
                 if stop is not None and (k + 1) % 64 == 0 and stop(k + 1, y[: k + 2]):
                     return y[: k + 2]
-        except Exception:  # the plant refused a step (a diverging response): keep the record
+        except TuneError:
             self.close()
+            raise
+        except Exception as exc:  # the plant refused a call: a plant failure, not a response
+            detail = "; ".join(m for m in self.log if "[ERROR]" in m or "[FATAL]" in m)
+            self.close()
+            if getattr(exc, "status", None) == DISCARD:  # a step it could not complete (a
+                return y  # diverging state, FMI's fmi2Discard): the record, then NaN
+            name = f"fmi{self.version}{call[0].upper()}{call[1:]}"
+            raise PlantFailureError(
+                f"the plant FMU failed in {self.experiment} at t = {k * h:.6g} s of plant time: "
+                f"{name}: {exc}" + (f" ({detail})" if detail else "")
+            ) from exc
         return y
+
+    def _finite(self, value: float, t: float) -> None:
+        """Raise :class:`PlantFailureError` for a non-finite output."""
+        if not math.isfinite(value):
+            raise PlantFailureError(
+                f"the plant FMU returned {self.request.output} = {float(value)!r} in "
+                f"{self.experiment} at t = {t:.6g} s of plant time "
+                f"(fmi{self.version}Get{'Float64' if self.version == 3 else 'Real'})"
+            )
 
     def close(self) -> None:
         if self._fmu is not None:
