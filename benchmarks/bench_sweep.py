@@ -1,5 +1,5 @@
-"""Benchmark: sweep throughput (runs per minute) serially and with 2 worker processes
-(a script, not a test). Target: 2 workers >= 1.8x the serial rate.
+"""Benchmark: sweep throughput (runs per minute) with 1 and with 2 worker processes
+(a script, not a test). Target: 2 workers >= 1.8x the rate of 1.
 
 The study: Monte Carlo runs of the unit-step scenario (plant constants within +-20 %),
 ``--runs`` runs of ``--stop-time`` seconds each (default 16 of 2 s). The time counted is
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--scheduler", default=None, help="also time a Dask cluster")
     args = parser.parse_args(argv)
-    modes = {"serial, this process": {"workers": 1}, "2 local worker processes": {"workers": 2}}
+    modes = {"1 worker process": {"workers": 1}, "2 local worker processes": {"workers": 2}}
     if args.scheduler:
         modes[f"Dask {args.scheduler}"] = {"scheduler": args.scheduler}
     rates: dict[str, list[float]] = {label: [] for label in modes}
@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> None:
             f"  {label:26s} best {max(values):6.1f}  median {statistics.median(values):6.1f}"
             f"  (all: {', '.join(f'{v:.1f}' for v in values)})"
         )
-    serial, local = rates["serial, this process"], rates["2 local worker processes"]
+    serial, local = rates["1 worker process"], rates["2 local worker processes"]
     print(
         f"  speed-up with 2 workers    best {max(local) / max(serial):.2f}x  "
         f"median {statistics.median(local) / statistics.median(serial):.2f}x  (target >= 1.8x)"
