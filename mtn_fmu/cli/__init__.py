@@ -179,6 +179,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the communication loop runs: in C when both FMUs are native (auto, "
         "the default), or forced; the same numbers either way",
     )
+    c.add_argument(
+        "--isolate",
+        action="store_true",
+        help="run the co-simulation in a child process: an FMU that crashes (SIGSEGV, abort) "
+        "or hangs ends it with exit 1 and its partial result kept, not the tool",
+    )
+    c.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="wall-time bound of the run (default: 60 s + 1 ms per communication point); past "
+        "it the run ends with exit 1, its partial result kept",
+    )
     c.set_defaults(func=cmd_cosim)
 
     d = sub.add_parser("docs", help="write the FMU variable tables as Markdown")
@@ -289,6 +303,15 @@ def build_parser() -> argparse.ArgumentParser:
     tu.add_argument("--set-plant", action="append", default=[], metavar="NAME=VALUE")
     tu.add_argument("--output", type=Path, required=True, metavar="FILE.toml")
     tu.add_argument("--plot", default="", help="also plot the experiments and the check (PNG)")
+    tu.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="wall-time bound of the whole tune (default 3600 s); the experiments and the "
+        "check run in a child process: a plant FMU that crashes or hangs ends the tune with "
+        "exit 1, naming the experiment and the plant time",
+    )
     tu.set_defaults(func=cmd_tune)
 
     v = sub.add_parser("validate", help="validate FMUs with FMPy")

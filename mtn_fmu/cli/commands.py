@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import re
 import sys
 import tempfile
@@ -13,7 +14,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from xml.etree import ElementTree
 
-from fmpy.util import write_csv
 from fmpy.validation import validate_fmu
 
 from controller_fmu.export import read_build_options
@@ -29,9 +29,12 @@ from mtn_fmu.commissioning import (
     write_tuned_parameters,
 )
 from mtn_fmu.cosim import CosimulationError, cosimulate
+from mtn_fmu.cosim.guard import Interrupted, RunGuard, RunRecord, signal_name
+from mtn_fmu.cosim.isolation import IsolatedRunError, run_isolated
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp
 from mtn_fmu.errors import InputError
+from mtn_fmu.outputs import atomic_write, check_writable_file, save_figure
 from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.parameters import ControllerStructure
 from mtn_fmu.presets import preset
@@ -204,8 +207,13 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             step_size = float(ctrl_params["sample_time"])  # one sample per communication step
     ctrl_params.update(_parse_assignments(args.set_controller))
     plant_params = _parse_assignments(args.set_plant)
-    try:
-        result = cosimulate(
+    timeout = _timeout(args.timeout)
+    for path in (args.csv, args.plot, args.ssp):
+        if path:
+            check_writable_file(path)  # before the run: exit 2, nothing simulated
+
+    def run(_guard: object = None):
+        return cosimulate(
             controller,
             plant,
             reference,
@@ -218,22 +226,92 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             debug_logging=args.debug_logging,
             loop=args.loop,
         )
-    except LoopUnavailableError as exc:
-        raise UsageError(str(exc)) from exc
-    except CosimulationError as exc:
-        print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
-        if exc.partial is not None and args.csv:
-            Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
-            write_csv(args.csv, exc.partial)
-            print(f"partial result written to {args.csv}", file=sys.stderr)
-        return EXIT_FAILED
+
+    def abandoned(reason: str, signum: int, record: RunRecord | None) -> None:
+        # the watchdog's: the main thread is stuck in an FMU's native code
+        role, t = record.position() if record is not None else ("", None)
+        kept = _kept_csv(args.csv, record.partial() if record is not None else None)
+        who = f"the {role} FMU" if role else "the run"
+        at = f" at t = {t:.6g} s" if t is not None else ""
+        if reason == "timeout":
+            text = (
+                f"no result within {guard.deadline_seconds:.3g} s (the wall-time bound, "
+                f"--timeout): {who} still running{at}"
+            )
+        else:
+            text = f"interrupted ({signal_name(signum)}){at}: {who} did not return from its call"
+        print(f"mtn-fmu cosim: {text}; {kept}", file=sys.stderr, flush=True)
+
+    with RunGuard(math.inf if args.isolate else timeout, abandoned) as guard:
+        try:
+            result = run_isolated(run, timeout) if args.isolate else run()
+            guard.disarm()
+        except LoopUnavailableError as exc:
+            raise UsageError(str(exc)) from exc
+        except CosimulationError as exc:
+            print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
+            if exc.partial is not None and args.csv:
+                _write_result_csv(args.csv, exc.partial)
+                print(f"partial result written to {args.csv}", file=sys.stderr)
+            return EXIT_FAILED
+        except Interrupted as exc:
+            at = f" at t = {exc.reached:.6g} s" if exc.reached is not None else ""
+            kept = _kept_csv(args.csv, exc.partial)
+            print(f"mtn-fmu cosim: interrupted ({exc}){at}; {kept}", file=sys.stderr)
+            return exc.exit_code
+        except IsolatedRunError as exc:
+            print(
+                f"mtn-fmu cosim: {exc}; {_kept_csv(args.csv, exc.outcome.partial)}", file=sys.stderr
+            )
+            return EXIT_FAILED
+        try:
+            return _cosim_outputs(
+                args, result, controller, plant, p2c, c2p, ctrl_params, plant_params
+            )
+        except Interrupted as exc:
+            print(f"mtn-fmu cosim: interrupted ({exc}) while writing the outputs", file=sys.stderr)
+            return exc.exit_code
+
+
+def _timeout(value: float | None) -> float | None:
+    """``--timeout``: ``None`` (the default rule) or a positive number of seconds."""
+    if value is not None and not (value > 0):
+        raise UsageError(f"--timeout must be a positive number of seconds, got {value}")
+    return value
+
+
+def _write_result_csv(path: str | Path, data) -> Path:
+    """A result as FMPy's ``write_csv`` writes it, atomically (:mod:`mtn_fmu.outputs`): a
+    full disk or an interrupt leaves no cut CSV under ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    names = data.dtype.names
+    with atomic_write(path, "w", newline="") as f:
+        f.write(",".join(f'"{n}"' for n in names) + "\n")
+        for row in data.tolist():
+            f.write(",".join(map(str, row)) + "\n")
+    return path
+
+
+def _kept_csv(csv: str, partial) -> str:
+    """Write the partial result of a run that stopped to ``csv``; what was kept, as text."""
+    if not csv:
+        return "no partial result kept (--csv '')"
+    if partial is None or len(partial) == 0:
+        return "no communication point completed, no CSV written"
+    path = _write_result_csv(csv, partial)
+    return f"the partial result up to t = {float(partial['time'][-1]):.6g} s is in {path}"
+
+
+def _cosim_outputs(args, result, controller, plant, p2c, c2p, ctrl_params, plant_params) -> int:
+    """Print the metrics of a finished ``cosim`` and write its CSV, plot and SSP."""
     m = result.metrics()
     mape = "undefined (the reference is zero somewhere)" if m.mape != m.mape else f"{m.mape:.4f} %"
     print(f"RMSE {m.rmse:.5f}  MAE {m.mae:.5f}  MAPE {mape}")
     if args.csv:
-        print(f"result: {result.write_csv(args.csv)}")
+        print(f"result: {_write_result_csv(args.csv, result.data)}")
     if args.plot:
-        print(f"plot: {result.plot(args.plot)}")
+        print(f"plot: {save_figure(result.figure(), args.plot, dpi=110)}")
     if args.ssp:
         constant = args.reference == "step" and args.step_time == 0.0
         path = write_ssp(

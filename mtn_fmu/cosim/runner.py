@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import math
 import shutil
+import signal
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,7 @@ from fmpy.util import write_csv
 from numpy.typing import NDArray
 
 from controller_fmu.variables import coarse_step_message
+from mtn_fmu.cosim.guard import Interrupted, RunRecord, active
 from mtn_fmu.cosim.loader import (
     FmuLoadError,
     LoadedFmu,
@@ -214,6 +216,7 @@ def cosimulate(
     p2c = dict(plant_to_controller or {"y": "y"})
     c2p = dict(controller_to_plant or {"u": "u"})
     log: list[str] = []
+    monitor, record, interrupted = active(), None, False
     ctrl = load_fmu(Path(controller_fmu), "controller", log, debug_logging)
     try:
         plant = load_fmu(Path(plant_fmu), "plant", log, debug_logging)
@@ -259,8 +262,11 @@ def cosimulate(
             *plant_out,
             *[c for c in ctrl_out if c not in plant_out],
         ]
-        plant_rows = np.full((steps + 1, len(plant_out)), np.nan)
-        ctrl_rows = np.full((steps + 1, len(ctrl_out)), np.nan)
+        plant_rows = monitor.array("plant", (steps + 1, len(plant_out)))
+        ctrl_rows = monitor.array("controller", (steps + 1, len(ctrl_out)))
+        record = RunRecord(columns, plant_out, ctrl_out, times, refs, plant_rows, ctrl_rows)
+        monitor.attach(record)
+        monitor.note("co-simulation")
         measured = _measurement(
             plant_rows, feed, steps, measurement_noise, times, measurement_delay, quantization
         )
@@ -301,14 +307,31 @@ def cosimulate(
             log=tuple(log),
             loop="native" if native else "python",
         )
+    except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM under a guard: Interrupted
+        interrupted = True
+        raise _interrupted(exc, record) from None
     finally:
+        if record is not None:
+            monitor.detach(record)
         for fmu in (ctrl, plant):
-            try:
-                fmu.instance.terminate()
-            except Exception:  # terminate may be refused after an error; free regardless
-                pass
-            fmu.instance.freeInstance()
+            # after an interrupt no FMU is called again: a PythonFMU slave whose call was
+            # broken crashes the process in terminate; the process ends soon, leak them
+            if not interrupted:
+                try:
+                    fmu.instance.terminate()
+                except Exception:  # terminate may be refused after an error; free regardless
+                    pass
+                fmu.instance.freeInstance()
             shutil.rmtree(fmu.unzipped, ignore_errors=True)
+
+
+def _interrupted(exc: KeyboardInterrupt, record: RunRecord | None) -> Interrupted:
+    """:class:`~mtn_fmu.cosim.guard.Interrupted` with the points completed before ``exc``
+    (SIGINT for a plain ``KeyboardInterrupt``)."""
+    signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+    if record is None:
+        return Interrupted(signum)
+    return Interrupted(signum, record.partial(), record.position()[1])
 
 
 #: The values of ``cosimulate``'s ``loop``.
