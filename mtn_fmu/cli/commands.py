@@ -597,6 +597,9 @@ def cmd_margins(args: argparse.Namespace) -> int:
     return _margins_report(result, args.output_dir)
 
 
+#: ``mtn-fmu tune``'s default wall-time bound (s).
+TUNE_TIMEOUT = 3600.0
+
 #: The request's fields as the library's messages name them, and their options.
 _TUNE_FIELDS = re.compile(r"\b(u_min|u_max|y_step|sample_time)\b|^(bandwidth|order)(?= must)")
 
@@ -624,15 +627,32 @@ def cmd_tune(args: argparse.Namespace) -> int:
             order=args.order,
             plant_parameters=tuple(_parse_assignments(args.set_plant).items()),
         )
-        result = tune(request, progress=lambda text: print(text, file=sys.stderr))
     except TuneInputError as exc:
         raise UsageError(_tune_flags(str(exc))) from exc
-    except TuneError as exc:
-        print(f"mtn-fmu tune: {_tune_flags(str(exc))}", file=sys.stderr)
-        return EXIT_FAILED
+    timeout = _timeout(args.timeout) or TUNE_TIMEOUT
+    for path in (args.output, args.plot):
+        if path:
+            check_writable_file(path)  # before the experiments: exit 2
+    # the experiments and the check in a child process: a plant FMU that crashes or hangs
+    # ends it, not the tool; its temporary files (the compiler's too) go with the guard's
+    with RunGuard(math.inf):
+        try:
+            result = run_isolated(lambda guard: tune(request, progress=guard.say), timeout)
+        except TuneInputError as exc:
+            raise UsageError(_tune_flags(str(exc))) from exc
+        except TuneError as exc:
+            print(f"mtn-fmu tune: {_tune_flags(str(exc))}", file=sys.stderr)
+            return EXIT_FAILED
+        except Interrupted as exc:
+            where = f" {exc.where}" if exc.where else ""
+            print(f"mtn-fmu tune: interrupted ({exc}){where}; nothing written", file=sys.stderr)
+            return exc.exit_code
+        except IsolatedRunError as exc:
+            print(f"mtn-fmu tune: {exc}; nothing written", file=sys.stderr)
+            return EXIT_FAILED
     print(result.report())
     if args.plot:
-        print(f"plot: {result.plot(args.plot)}")
+        print(f"plot: {save_figure(result.figure(), args.plot, dpi=100)}")
     if not result.passed:
         failed = [f"{c.name} ({'; '.join(c.failures)})" for c in result.checks if not c.passed]
         print(f"mtn-fmu tune: no design passed the check: {', '.join(failed)}", file=sys.stderr)

@@ -16,6 +16,7 @@ from mtn_fmu.commissioning.request import (
     TuneInputError,
     TuneRequest,
 )
+from mtn_fmu.cosim.guard import active
 from mtn_fmu.cosim.loader import FmuLoadError, extract_fmu, initialize
 
 __all__ = [
@@ -133,9 +134,13 @@ class PlantRunner:
         fmu, h, v3 = self._fmu, self.h, self.version == 3
         get, set_ = (fmu.getFloat64, fmu.setFloat64) if v3 else (fmu.getReal, fmu.setReal)
         y = np.full(len(u) + 1, np.nan)
+        monitor = active()  # where the run is, for a message if the plant crashes or hangs
+        monitor.note(f"plant experiment {self.runs}", 0.0)
+        clock = monitor.clock
         try:
             y[0] = get([self.vr_out])[0]
             for k, value in enumerate(u):
+                clock[0] = k * h
                 set_([self.vr_in], [float(value)])
                 done = fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
                 if v3 and done[1]:  # terminateSimulation: the state at t_k+1 is not valid
@@ -168,5 +173,11 @@ class PlantRunner:
     def __enter__(self) -> PlantRunner:
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, kind: object, exc: object, traceback: object) -> None:
+        if isinstance(exc, KeyboardInterrupt):
+            # SIGINT or SIGTERM: the instance is not called again (a call may have been
+            # broken); the process ends soon, it is left to it
+            self._fmu, self._initial = None, None
+            self.fmu.remove()
+            return
         self.dispose()

@@ -89,6 +89,8 @@ class Interrupted(KeyboardInterrupt):
     ) -> None:
         super().__init__(signal_name(signum))
         self.signum, self.partial, self.reached = signum, partial, reached
+        #: where the run was (an isolated run's :meth:`~mtn_fmu.cosim.isolation.Outcome.where`)
+        self.where = ""
 
     @property
     def exit_code(self) -> int:
@@ -170,6 +172,8 @@ class Monitor:
     child is active."""
 
     record: RunRecord | None = None
+    #: the plant time of an open-loop run (``clock[0]``, NaN when none runs)
+    clock: NDArray[np.float64] = np.full(1, np.nan)
 
     def array(self, name: str, shape: tuple[int, int]) -> NDArray[np.float64]:
         """A C-contiguous float64 array of NaN."""
@@ -213,6 +217,9 @@ def activated(monitor: Monitor) -> Iterator[Monitor]:
 
 #: Code that runs inside an FMU call: a signal raised there would break the call.
 _INSIDE_FMU = ("on_message2", "on_message3")
+#: The master's functions that call FMI functions (FMPy's, the loops): Python code run
+#: above them was called by the FMU (a PythonFMU importing its slave in ``fmi2Instantiate``).
+_FMI_CALLERS = ("_call", "_loop", "run", "get", "set")
 #: The core of ``mtn_fmu`` (what the PythonFMU slaves run; its subpackages are the master's)
 #: and the packages of the slaves.
 _CORE = Path(__file__).resolve().parents[1]
@@ -334,6 +341,7 @@ class RunGuard(Monitor):
         FMU call: a PythonFMU slave (its runtime, the slave classes of ``controller_fmu``
         and ``plant_models``, the core of ``mtn_fmu`` they run) or an FMU's log callback,
         rather than the master (``mtn_fmu``'s subpackages, FMPy)."""
+        inner = False  # frames of other code (the standard library, NumPy) above this one
         while frame is not None:
             code = frame.f_code
             name = code.co_filename
@@ -343,7 +351,9 @@ class RunGuard(Monitor):
             if path.parent == _CORE or _PACKAGES[0] in path.parents or _PACKAGES[1] in path.parents:
                 return True
             if _CORE in path.parents or "fmpy" in path.parts:
-                return False
+                # the master's code; what runs above its FMI calls runs inside the FMU
+                return inner and code.co_name in _FMI_CALLERS
+            inner = True
             frame = frame.f_back
         return False
 
@@ -357,11 +367,6 @@ class RunGuard(Monitor):
             return
         self._pending = False
         self.raised = True
-        if os.environ.get("DBG_SIG"):
-            f = frame
-            while f is not None:
-                print("DBG", f.f_code.co_filename, f.f_code.co_name, file=sys.stderr)
-                f = f.f_back
         raise Interrupted(self.signum)
 
     def _watch(self) -> None:

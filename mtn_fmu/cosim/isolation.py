@@ -49,12 +49,13 @@ class Outcome:
     partial: NDArray[np.void] | None
 
     def where(self) -> str:
-        """``"in plant experiment 2 at t = 0.3 s"``-like text (empty when unknown)."""
-        parts = [p for p in (self.stage.rstrip(" ."), self.phase) if p]
-        text = ", ".join(parts)
+        """``"in plant experiment 2 at t = 0.3 s (experiments)"``-like text (empty when
+        nothing is known)."""
+        text = f"in {self.phase}" if self.phase else ""
         if self.t is not None and np.isfinite(self.t):
-            text = f"{text} at t = {self.t:.6g} s" if text else f"at t = {self.t:.6g} s"
-        return text
+            text = f"{text} at t = {self.t:.6g} s".lstrip()
+        stage = self.stage.rstrip(" .")
+        return f"{text} ({stage})".lstrip() if stage else text
 
 
 class IsolatedRunError(RunError):
@@ -162,9 +163,9 @@ def _outcome(folder: Path) -> Outcome:
         )
     except (OSError, ValueError, KeyError):
         pass
-    if record is not None and (phase == "co-simulation" or not phase):
+    if record is not None and phase == "co-simulation":
         role, t = record.position()
-        return Outcome(stage, "co-simulation" if stage else "", role, t, record.partial())
+        return Outcome(stage, "a co-simulation" if stage else "", role, t, record.partial())
     return Outcome(stage, phase, "plant" if phase else "", clock, None)
 
 
@@ -275,26 +276,30 @@ def run_isolated(
                 raise IsolatedRunError("timeout", signal.SIGKILL, bound, _outcome(folder))
     except Interrupted as exc:
         _stop_child(child, exc.signum, grace)
-        outcome = _outcome(folder)
-        raise Interrupted(exc.signum, outcome.partial, outcome.t) from None
+        raise _interrupted(exc.signum, folder) from None
     finally:
         receive.close()
     if message is None:
         code = child.exitcode or 0
         signum = -code if code < 0 else signal.SIGKILL
         if code in (128 + signal.SIGINT, 128 + signal.SIGTERM):  # ended by a signal itself
-            outcome = _outcome(folder)
-            raise Interrupted(code - 128, outcome.partial, outcome.t)
+            raise _interrupted(code - 128, folder)
         raise IsolatedRunError("crash", signum, 0.0, _outcome(folder))
     kind = message[0]
     if kind == "result":
         return message[1]
     if kind == "interrupted":
-        outcome = _outcome(folder)
-        raise Interrupted(message[1], outcome.partial, outcome.t)
+        raise _interrupted(message[1], folder)
     if kind == "error":
         raise _rebuild(message[1])
     raise RuntimeError(f"the isolated run failed:\n{message[1]}")
+
+
+def _interrupted(signum: int, folder: Path) -> Interrupted:
+    outcome = _outcome(folder)
+    exc = Interrupted(signum, outcome.partial, outcome.t)
+    exc.where = outcome.where()
+    return exc
 
 
 def _stop_child(child: Any, signum: int, grace: float) -> None:
