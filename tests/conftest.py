@@ -42,6 +42,7 @@ LAYER_OF_MODULE = {
     "test_shaping_native": "fmu",
     "test_windows": "fmu",
     "test_cli": "cosim",
+    "test_cosim_faults": "cosim",
     "test_libcosim": "cosim",
     "test_native_loop": "cosim",
     "test_toolchains": "cosim",
