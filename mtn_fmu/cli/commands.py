@@ -30,11 +30,11 @@ from mtn_fmu.commissioning import (
 )
 from mtn_fmu.cosim import CosimulationError, cosimulate
 from mtn_fmu.cosim.guard import Interrupted, RunGuard, RunRecord, signal_name
-from mtn_fmu.cosim.isolation import IsolatedRunError, run_isolated
+from mtn_fmu.cosim.isolation import IsolatedRunError, kept_csv, run_isolated, write_result_csv
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
 from mtn_fmu.cosim.ssp import write_ssp
 from mtn_fmu.errors import InputError
-from mtn_fmu.outputs import atomic_write, check_writable_file, save_figure
+from mtn_fmu.outputs import check_writable_file, save_figure
 from mtn_fmu.parameter_file import read_parameter_file
 from mtn_fmu.parameters import ControllerStructure
 from mtn_fmu.presets import preset
@@ -230,7 +230,7 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     def abandoned(reason: str, signum: int, record: RunRecord | None) -> None:
         # the watchdog's: the main thread is stuck in an FMU's native code
         role, t = record.position() if record is not None else ("", None)
-        kept = _kept_csv(args.csv, record.partial() if record is not None else None)
+        kept = kept_csv(args.csv, record.partial() if record is not None else None)
         who = f"the {role} FMU" if role else "the run"
         at = f" at t = {t:.6g} s" if t is not None else ""
         if reason == "timeout":
@@ -251,17 +251,17 @@ def cmd_cosim(args: argparse.Namespace) -> int:
         except CosimulationError as exc:
             print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
             if exc.partial is not None and args.csv:
-                _write_result_csv(args.csv, exc.partial)
+                write_result_csv(args.csv, exc.partial)
                 print(f"partial result written to {args.csv}", file=sys.stderr)
             return EXIT_FAILED
         except Interrupted as exc:
             at = f" at t = {exc.reached:.6g} s" if exc.reached is not None else ""
-            kept = _kept_csv(args.csv, exc.partial)
+            kept = kept_csv(args.csv, exc.partial)
             print(f"mtn-fmu cosim: interrupted ({exc}){at}; {kept}", file=sys.stderr)
             return exc.exit_code
         except IsolatedRunError as exc:
             print(
-                f"mtn-fmu cosim: {exc}; {_kept_csv(args.csv, exc.outcome.partial)}", file=sys.stderr
+                f"mtn-fmu cosim: {exc}; {kept_csv(args.csv, exc.outcome.partial)}", file=sys.stderr
             )
             return EXIT_FAILED
         try:
@@ -280,36 +280,13 @@ def _timeout(value: float | None) -> float | None:
     return value
 
 
-def _write_result_csv(path: str | Path, data) -> Path:
-    """A result as FMPy's ``write_csv`` writes it, atomically (:mod:`mtn_fmu.outputs`): a
-    full disk or an interrupt leaves no cut CSV under ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    names = data.dtype.names
-    with atomic_write(path, "w", newline="") as f:
-        f.write(",".join(f'"{n}"' for n in names) + "\n")
-        for row in data.tolist():
-            f.write(",".join(map(str, row)) + "\n")
-    return path
-
-
-def _kept_csv(csv: str, partial) -> str:
-    """Write the partial result of a run that stopped to ``csv``; what was kept, as text."""
-    if not csv:
-        return "no partial result kept (--csv '')"
-    if partial is None or len(partial) == 0:
-        return "no communication point completed, no CSV written"
-    path = _write_result_csv(csv, partial)
-    return f"the partial result up to t = {float(partial['time'][-1]):.6g} s is in {path}"
-
-
 def _cosim_outputs(args, result, controller, plant, p2c, c2p, ctrl_params, plant_params) -> int:
     """Print the metrics of a finished ``cosim`` and write its CSV, plot and SSP."""
     m = result.metrics()
     mape = "undefined (the reference is zero somewhere)" if m.mape != m.mape else f"{m.mape:.4f} %"
     print(f"RMSE {m.rmse:.5f}  MAE {m.mae:.5f}  MAPE {mape}")
     if args.csv:
-        print(f"result: {_write_result_csv(args.csv, result.data)}")
+        print(f"result: {write_result_csv(args.csv, result.data)}")
     if args.plot:
         print(f"plot: {save_figure(result.figure(), args.plot, dpi=110)}")
     if args.ssp:

@@ -28,8 +28,16 @@ from numpy.typing import NDArray
 
 from mtn_fmu.cosim.guard import GRACE, Interrupted, RunGuard, RunRecord, default_timeout
 from mtn_fmu.errors import InputError, MTNError, RunError
+from mtn_fmu.outputs import OutputError, atomic_write
 
-__all__ = ["ChildGuard", "IsolatedRunError", "Outcome", "run_isolated"]
+__all__ = [
+    "ChildGuard",
+    "IsolatedRunError",
+    "Outcome",
+    "kept_csv",
+    "run_isolated",
+    "write_result_csv",
+]
 
 T = TypeVar("T")
 
@@ -313,3 +321,29 @@ def _stop_child(child: Any, signum: int, grace: float) -> None:
     if child.is_alive():
         child.kill()
         child.join()
+
+
+def write_result_csv(path: str | Path, data: NDArray[np.void]) -> Path:
+    """A result as FMPy's ``write_csv`` writes it, atomically (:mod:`mtn_fmu.outputs`): a
+    full disk or an interrupt leaves no cut CSV under ``path``."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"could not write {path}: {exc.strerror or exc}") from exc
+    names = data.dtype.names
+    with atomic_write(path, "w", newline="") as f:
+        f.write(",".join(f'"{n}"' for n in names) + "\n")
+        for row in data.tolist():
+            f.write(",".join(map(str, row)) + "\n")
+    return path
+
+
+def kept_csv(csv: str, partial: NDArray[np.void] | None) -> str:
+    """Write the partial result of a run that stopped to ``csv``; what was kept, as text."""
+    if not csv:
+        return "no partial result kept (--csv '')"
+    if partial is None or len(partial) == 0:
+        return "no communication point completed, no CSV written"
+    path = write_result_csv(csv, partial)
+    return f"the partial result up to t = {float(partial['time'][-1]):.6g} s is in {path}"
