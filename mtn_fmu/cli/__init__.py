@@ -15,8 +15,10 @@
 * ``mtn-fmu tune``: commission a plant FMU: experiments, identification, a design, its check;
   the parameter values written to a file that ``cosim``, ``build``, scenario files take.
 
-Exit codes: 0 success; 1 the run failed (an FMU refused a step, validation found problems);
-2 unusable input (bad options, missing or malformed files, unknown variables).
+Exit codes: 0 success; 1 the run failed (an FMU refused a step, crashed or hung past the
+wall-time bound, validation found problems); 2 unusable input (bad options, missing or
+malformed files, unknown variables, an output folder that cannot be written); ``cosim`` and
+``tune``: 130 / 143 interrupted by SIGINT / SIGTERM (``cosim`` keeps its partial result).
 """
 
 from __future__ import annotations
@@ -71,9 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="mtn-fmu",
         description="The adaptive MTN tracking controller of Sun et al. (2023) as FMUs: "
         "build them, co-simulate, regress, sweep, measure margins, commission a plant.",
-        epilog="Exit codes: 0 success; 1 the run failed (an FMU refused a step, a check or "
-        "a target was missed); 2 unusable input (bad options, missing or malformed files, "
-        "unknown variables).",
+        epilog="Exit codes: 0 success; 1 the run failed (an FMU refused a step, crashed or "
+        "hung, a check or a target was missed); 2 unusable input (bad options, missing or "
+        "malformed files, unknown variables); 130/143 cosim or tune interrupted by "
+        "SIGINT/SIGTERM.",
     )
     parser.add_argument("--version", action="version", version=f"mtn-fmu {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
