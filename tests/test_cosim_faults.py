@@ -388,3 +388,35 @@ def test_sigint_ends_tune_cleanly(fault_plant, tmp_path):
     ]
     assert not output.exists()
     _assert_clean(tmp, str(output))
+
+
+# --------------------------------------------------------------------------------------
+# what counts as complete
+# --------------------------------------------------------------------------------------
+
+
+def test_the_record_counts_only_complete_points():
+    """The points a watchdog or a parent reads back: a point is complete once the loop is
+    past it, or its controller row is whole; a half-written row is left out."""
+    from mtn_fmu.cosim.guard import RunRecord
+
+    times = H * np.arange(6)
+    plant, ctrl = np.full((6, 1), np.nan), np.full((6, 2), np.nan)
+    record = RunRecord(
+        ["time", "y_ref", "y", "u", "nu"], ["y"], ["u", "nu"], times, times, plant, ctrl
+    )
+    assert record.completed() == 0 and record.position() == ("controller", 0.0)
+    plant[0] = 0.5  # the plant's outputs at t_0 read, the controller not stepped yet
+    assert record.completed() == 0 and record.position() == ("controller", 0.0)
+    ctrl[0, 0] = 1.0  # half of the controller's outputs written
+    assert record.completed() == 0 and record.position() == ("plant", 0.0)
+    ctrl[0, 1] = 2.0  # all of them: t_0 is complete, the plant steps from it
+    assert record.completed() == 1 and record.position() == ("plant", 0.0)
+    plant[1], ctrl[1] = 0.6, (3.0, np.nan)  # a controller output may be NaN: known once past
+    assert record.completed() == 1
+    plant[2] = 0.7
+    assert record.completed() == 2 and record.position() == ("controller", 2 * H)
+    partial = record.partial()
+    assert partial.dtype.names == ("time", "y_ref", "y", "u", "nu")
+    np.testing.assert_array_equal(partial["y"], [0.5, 0.6])
+    np.testing.assert_array_equal(partial["nu"], [2.0, np.nan])

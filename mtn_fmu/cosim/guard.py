@@ -297,7 +297,7 @@ class RunGuard(Monitor):
         self._tempdir, tempfile.tempdir = tempfile.tempdir, str(self.scratch)
         self._environ = os.environ.get("TMPDIR")
         os.environ["TMPDIR"] = str(self.scratch)  # the compiler's temporary files too
-        if threading.current_thread() is threading.main_thread():
+        if threading.current_thread() is threading.main_thread() and os.name == "posix":
             r, w = os.pipe()
             os.set_blocking(r, False)
             os.set_blocking(w, False)

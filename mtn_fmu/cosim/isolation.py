@@ -15,6 +15,7 @@ import json
 import multiprocessing
 import os
 import signal
+import sys
 import tempfile
 import time
 import traceback
@@ -137,7 +138,20 @@ class ChildGuard(RunGuard):
         """A progress line: printed, and kept as the child's stage."""
         self.stage = text
         self.note("")
-        print(text, file=__import__("sys").stderr, flush=True)
+        print(text, file=sys.stderr, flush=True)
+
+
+class _InProcessGuard(RunGuard):
+    """Where a process cannot fork: the run in this process under a guard (signals and the
+    wall-time bound as for ``cosim``; no crash containment)."""
+
+    def __init__(self, folder: Path, timeout: float | None) -> None:
+        super().__init__(timeout)
+        self.folder = folder
+
+    def say(self, text: str) -> None:
+        self.phase = text
+        print(text, file=sys.stderr, flush=True)
 
 
 def _outcome(folder: Path) -> Outcome:
@@ -251,6 +265,9 @@ def run_isolated(
         What the child raised (remade here).
     """
     folder = Path(tempfile.mkdtemp(prefix="mtn-fmu-isolated-"))
+    if "fork" not in multiprocessing.get_all_start_methods():  # Windows: in-process, guarded
+        with _InProcessGuard(folder, timeout) as guard:
+            return target(guard)  # type: ignore[arg-type]
     context = multiprocessing.get_context("fork")
     receive, send = context.Pipe(duplex=False)
     child = context.Process(target=_child, args=(target, folder, send), name="mtn-fmu-run")
