@@ -122,6 +122,14 @@ FAULTS = [
         id="nan",
     ),
     pytest.param(
+        "error",
+        ["--isolate"],
+        1,
+        "co-simulation stopped at t = 0.02 s: plant fmi2DoStep failed",
+        0.02,
+        id="error-isolated",
+    ),
+    pytest.param(
         "abort",
         ["--isolate"],
         1,

@@ -193,6 +193,9 @@ def _outcome(folder: Path) -> Outcome:
 
 def _child(target: Callable[[ChildGuard], Any], folder: Path, send: Any) -> None:
     code = 0
+    # a process group of its own: killed, it takes what it started (a compiler) with it;
+    # the parent passes SIGINT and SIGTERM on
+    os.setpgid(0, 0)
     try:
         with ChildGuard(folder, send) as guard:
             try:
@@ -296,8 +299,7 @@ def run_isolated(
                 child.join()
                 break
             elif time.monotonic() - start > bound:
-                child.kill()
-                child.join()
+                _kill(child)
                 raise IsolatedRunError("timeout", signal.SIGKILL, bound, _outcome(folder))
     except Interrupted as exc:
         _stop_child(child, exc.signum, grace)
@@ -335,9 +337,17 @@ def _stop_child(child: Any, signum: int, grace: float) -> None:
         except ProcessLookupError:
             pass
         child.join(grace)
-    if child.is_alive():
-        child.kill()
-        child.join()
+    _kill(child)
+
+
+def _kill(child: Any) -> None:
+    """SIGKILL to the child's process group (the child and what it started), then reap it."""
+    try:
+        os.killpg(child.pid, signal.SIGKILL)
+    except OSError:  # not a group leader yet, or gone
+        if child.is_alive():
+            child.kill()
+    child.join()
 
 
 def write_result_csv(path: str | Path, data: NDArray[np.void]) -> Path:
