@@ -210,6 +210,18 @@ def cosimulate(
         are attached.
     mtn_fmu.cosim.native_loop.LoopUnavailableError
         ``loop="native"`` where the native loop cannot run.
+    mtn_fmu.cosim.guard.Interrupted
+        A ``KeyboardInterrupt`` (SIGINT; SIGTERM too under a
+        :class:`~mtn_fmu.cosim.guard.RunGuard`) during the run, with the points completed
+        before it (``partial``). No FMU is called after it (a PythonFMU slave whose call it
+        broke would crash the process in ``fmi2Terminate``): the instances are left to the
+        process's end, their extracted files removed.
+
+    Notes
+    -----
+    The result arrays come from :func:`mtn_fmu.cosim.guard.active` (NumPy arrays, or files
+    an isolated run's parent reads back) and are reported to it as a
+    :class:`~mtn_fmu.cosim.guard.RunRecord`, for a watchdog's partial result.
     """
     if loop not in LOOPS:
         raise InputError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
