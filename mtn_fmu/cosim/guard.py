@@ -51,6 +51,7 @@ __all__ = [
     "RunRecord",
     "active",
     "default_timeout",
+    "interrupted",
     "signal_name",
 ]
 
@@ -95,6 +96,15 @@ class Interrupted(KeyboardInterrupt):
     @property
     def exit_code(self) -> int:
         return 128 + self.signum
+
+
+def interrupted(exc: KeyboardInterrupt, record: RunRecord | None) -> Interrupted:
+    """:class:`Interrupted` for ``exc`` with the points of ``record`` completed before it
+    (SIGINT for a plain ``KeyboardInterrupt``)."""
+    signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+    if record is None:
+        return Interrupted(signum)
+    return Interrupted(signum, record.partial(), record.position()[1])
 
 
 class RunRecord:

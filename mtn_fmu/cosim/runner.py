@@ -18,7 +18,6 @@ from __future__ import annotations
 import ctypes
 import math
 import shutil
-import signal
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +30,7 @@ from fmpy.util import write_csv
 from numpy.typing import NDArray
 
 from controller_fmu.variables import coarse_step_message
-from mtn_fmu.cosim.guard import Interrupted, RunRecord, active
+from mtn_fmu.cosim.guard import RunRecord, active
 from mtn_fmu.cosim.loader import (
     FmuLoadError,
     LoadedFmu,
@@ -215,13 +214,8 @@ def cosimulate(
         :class:`~mtn_fmu.cosim.guard.RunGuard`) during the run, with the points completed
         before it (``partial``). No FMU is called after it (a PythonFMU slave whose call it
         broke would crash the process in ``fmi2Terminate``): the instances are left to the
-        process's end, their extracted files removed.
-
-    Notes
-    -----
-    The result arrays come from :func:`mtn_fmu.cosim.guard.active` (NumPy arrays, or files
-    an isolated run's parent reads back) and are reported to it as a
-    :class:`~mtn_fmu.cosim.guard.RunRecord`, for a watchdog's partial result.
+        process's end, their extracted files removed. (The result arrays come from
+        :func:`mtn_fmu.cosim.guard.active`, which a watchdog reads the partial result from.)
     """
     if loop not in LOOPS:
         raise InputError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
@@ -321,7 +315,7 @@ def cosimulate(
         )
     except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM under a guard: Interrupted
         interrupted = True
-        raise _interrupted(exc, record) from None
+        raise interrupted(exc, record) from None
     finally:
         if record is not None:
             monitor.detach(record)
@@ -335,15 +329,6 @@ def cosimulate(
                     pass
                 fmu.instance.freeInstance()
             shutil.rmtree(fmu.unzipped, ignore_errors=True)
-
-
-def _interrupted(exc: KeyboardInterrupt, record: RunRecord | None) -> Interrupted:
-    """:class:`~mtn_fmu.cosim.guard.Interrupted` with the points completed before ``exc``
-    (SIGINT for a plain ``KeyboardInterrupt``)."""
-    signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
-    if record is None:
-        return Interrupted(signum)
-    return Interrupted(signum, record.partial(), record.position()[1])
 
 
 #: The values of ``cosimulate``'s ``loop``.
