@@ -30,7 +30,7 @@ from fmpy.util import write_csv
 from numpy.typing import NDArray
 
 from controller_fmu.variables import coarse_step_message
-from mtn_fmu.cosim.guard import RunRecord, active
+from mtn_fmu.cosim.guard import RunRecord, active, interrupted
 from mtn_fmu.cosim.loader import (
     FmuLoadError,
     LoadedFmu,
@@ -222,7 +222,7 @@ def cosimulate(
     p2c = dict(plant_to_controller or {"y": "y"})
     c2p = dict(controller_to_plant or {"u": "u"})
     log: list[str] = []
-    monitor, record, interrupted = active(), None, False
+    monitor, record, stopped = active(), None, False
     ctrl = load_fmu(Path(controller_fmu), "controller", log, debug_logging)
     try:
         plant = load_fmu(Path(plant_fmu), "plant", log, debug_logging)
@@ -314,7 +314,7 @@ def cosimulate(
             loop="native" if native else "python",
         )
     except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM under a guard: Interrupted
-        interrupted = True
+        stopped = True
         raise interrupted(exc, record) from None
     finally:
         if record is not None:
@@ -322,7 +322,7 @@ def cosimulate(
         for fmu in (ctrl, plant):
             # after an interrupt no FMU is called again: a PythonFMU slave whose call was
             # broken crashes the process in terminate; the process ends soon, leak them
-            if not interrupted:
+            if not stopped:
                 try:
                     fmu.instance.terminate()
                 except Exception:  # terminate may be refused after an error; free regardless
