@@ -316,6 +316,31 @@ def test_a_full_disk_leaves_no_cut_csv(built_fmus, fault_plant, tmp_path, capsys
     assert [p.name for p in tmp_path.iterdir()] == ["cosim.csv"]
 
 
+def test_a_full_disk_leaves_no_cut_plot(built_fmus, fault_plant, tmp_path, capsys, monkeypatch):
+    csv, png = tmp_path / "cosim.csv", tmp_path / "cosim.png"
+    real = os.fsync
+    calls: list[int] = []
+
+    def full_on_the_second(fd: int) -> None:  # the CSV is written, the PNG is not
+        calls.append(fd)
+        if len(calls) > 1:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(fd)
+
+    monkeypatch.setattr(os, "fsync", full_on_the_second)
+    args = _in_process(built_fmus, fault_plant, csv)
+    args[args.index("--plot") + 1] = str(png)
+    assert main(args) == 1
+    captured = capsys.readouterr()
+    assert captured.out.splitlines()[1] == f"result: {csv}"
+    assert captured.err == (
+        f"mtn-fmu cosim: could not write {png}: the disk is full; nothing was left under "
+        "that name\n"
+    )
+    assert len(np.genfromtxt(csv, delimiter=",", names=True)) == 501
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cosim.csv"]
+
+
 # --------------------------------------------------------------------------------------
 # tune
 # --------------------------------------------------------------------------------------
