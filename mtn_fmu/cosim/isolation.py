@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import shutil
 import signal
 import sys
 import tempfile
@@ -268,6 +269,13 @@ def run_isolated(
         What the child raised (remade here).
     """
     folder = Path(tempfile.mkdtemp(prefix="mtn-fmu-isolated-"))
+    try:
+        return _run(target, timeout, grace, folder)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _run(target: Callable[[ChildGuard], T], timeout: float | None, grace: float, folder: Path) -> T:
     if "fork" not in multiprocessing.get_all_start_methods():  # Windows: in-process, guarded
         with _InProcessGuard(folder, timeout) as guard:
             return target(guard)  # type: ignore[arg-type]
