@@ -47,6 +47,7 @@ LAYER_OF_MODULE = {
     "test_windows": "fmu",
     "test_cli": "cosim",
     "test_cli_answers": "cosim",
+    "test_cosim_faults": "cosim",
     "test_libcosim": "cosim",
     "test_native_loop": "cosim",
     "test_toolchains": "cosim",

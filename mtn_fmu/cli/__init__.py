@@ -15,8 +15,10 @@
 * ``mtn-fmu tune``: commission a plant FMU: experiments, identification, a design, its check;
   the parameter values written to a file that ``cosim``, ``build``, scenario files take.
 
-Exit codes: 0 success; 1 the run failed (an FMU refused a step, validation found problems);
-2 unusable input (bad options, missing or malformed files, unknown variables).
+Exit codes: 0 success; 1 the run failed (an FMU refused a step, crashed or hung past the
+wall-time bound, validation found problems); 2 unusable input (bad options, missing or
+malformed files, unknown variables, an output folder that cannot be written); ``cosim`` and
+``tune``: 130 / 143 interrupted by SIGINT / SIGTERM (``cosim`` keeps its partial result).
 """
 
 from __future__ import annotations
@@ -29,11 +31,9 @@ from pathlib import Path
 
 from controller_fmu.native.toolchain import add_platforms_option
 from mtn_fmu import __version__
+from mtn_fmu.cli.arguments import EXIT_FAILED, EXIT_USAGE
 from mtn_fmu.cli.commands import (
-    EXIT_FAILED,
-    EXIT_USAGE,
     cmd_build,
-    cmd_cosim,
     cmd_docs,
     cmd_margins,
     cmd_regress,
@@ -41,6 +41,7 @@ from mtn_fmu.cli.commands import (
     cmd_tune,
     cmd_validate,
 )
+from mtn_fmu.cli.cosim_command import cmd_cosim
 from mtn_fmu.errors import InputError, MTNError
 from mtn_fmu.parameters import ControllerStructure
 
@@ -72,9 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="mtn-fmu",
         description="The adaptive MTN tracking controller of Sun et al. (2023) as FMUs: "
         "build them, co-simulate, regress, sweep, measure margins, commission a plant.",
-        epilog="Exit codes: 0 success; 1 the run failed (an FMU refused a step, a check or "
-        "a target was missed); 2 unusable input (bad options, missing or malformed files, "
-        "unknown variables).",
+        epilog="Exit codes: 0 success; 1 the run failed (an FMU refused a step, crashed or "
+        "hung, a check or a target was missed); 2 unusable input (bad options, missing or "
+        "malformed files, unknown variables); 130/143 cosim or tune interrupted by "
+        "SIGINT/SIGTERM.",
     )
     parser.add_argument("--version", action="version", version=f"mtn-fmu {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -194,6 +196,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the plant through co-simulation (cs) or model exchange (me: CVODE "
         "integrates it, in the Python loop); default: co-simulation where the plant FMU has "
         "it, else model exchange",
+    )
+    c.add_argument(
+        "--isolate",
+        action="store_true",
+        help="run the co-simulation in a child process: an FMU that crashes (SIGSEGV, abort) "
+        "or hangs ends it with exit 1 and its partial result kept, not the tool",
+    )
+    c.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="wall-time bound of the run (default: 60 s + 1 ms per communication point); past "
+        "it the run ends with exit 1, its partial result kept",
     )
     c.set_defaults(func=cmd_cosim)
 
@@ -346,6 +362,15 @@ def build_parser() -> argparse.ArgumentParser:
     tu.add_argument("--set-plant", action="append", default=[], metavar="NAME=VALUE")
     tu.add_argument("--output", type=Path, required=True, metavar="FILE.toml")
     tu.add_argument("--plot", default="", help="also plot the experiments and the check (PNG)")
+    tu.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="wall-time bound of the whole tune (default 3600 s); the experiments and the "
+        "check run in a child process: a plant FMU that crashes or hangs ends the tune with "
+        "exit 1, naming the experiment and the plant time",
+    )
     tu.set_defaults(func=cmd_tune)
 
     v = sub.add_parser("validate", help="validate FMUs with FMPy")

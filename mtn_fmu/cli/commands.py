@@ -9,15 +9,10 @@ import math
 import re
 import sys
 import tempfile
-import zipfile
-from collections.abc import Sequence
 from pathlib import Path
-from xml.etree import ElementTree
 
-from fmpy.util import write_csv
 from fmpy.validation import validate_fmu
 
-from controller_fmu.export import read_build_options
 from controller_fmu.native.build import build_native_fmu, controller_model
 from controller_fmu.native.toolchain import LINUX64, platform_report, select_platforms
 from controller_fmu.variables import (
@@ -26,6 +21,19 @@ from controller_fmu.variables import (
     parameters_from_file_values,
 )
 from mtn_fmu.build import build_all, build_native_fmus, variable_docs
+from mtn_fmu.cli.arguments import (
+    EXIT_FAILED,
+    EXIT_INCOMPLETE,
+    EXIT_OK,
+    EXIT_USAGE,
+    UsageError,
+    fmu_structure,
+    parse_assignments,
+    parse_connections,
+    structure_given,
+    structure_of,
+    timeout_option,
+)
 from mtn_fmu.commissioning import (
     TuneError,
     TuneInputError,
@@ -33,18 +41,13 @@ from mtn_fmu.commissioning import (
     tune,
     write_tuned_parameters,
 )
-from mtn_fmu.cosim import CosimulationError, cosimulate
-from mtn_fmu.cosim.checks import hydraulic_design_warning
-from mtn_fmu.cosim.labels import control_limits, run_title, signal_units
+from mtn_fmu.cosim.guard import Interrupted, RunGuard
+from mtn_fmu.cosim.isolation import IsolatedRunError, run_isolated
 from mtn_fmu.cosim.loader import FmuLoadError, read_description
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
-from mtn_fmu.cosim.ssp import write_ssp
-from mtn_fmu.errors import InputError
-from mtn_fmu.outputs import atomic_write_text
+from mtn_fmu.outputs import atomic_write_text, check_writable_file, save_figure
 from mtn_fmu.parameter_file import check_parameter_types, read_parameter_file
-from mtn_fmu.parameters import ControllerStructure
 from mtn_fmu.presets import preset
-from mtn_fmu.reference import Reference, SineReference, StepReference, TableReference
 from mtn_fmu.studies.margins import (
     MarginSpec,
     MarginsResult,
@@ -58,33 +61,14 @@ from mtn_fmu.studies.scenario import Connections, load_scenario
 from mtn_fmu.studies.sweep import run_sweep
 from plant_models.c_plants import build_example_plants
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-#: ``mtn-fmu sweep`` stopped by ``--max-runs`` with runs to go (none failed so far): a
-#: script must not take a partial study for a finished one
-EXIT_INCOMPLETE = 3
-
-
-class UsageError(InputError):
-    """Unusable command-line input (exit code 2)."""
-
-
-def _structure(args: argparse.Namespace):
-    return ControllerStructure(
-        n=args.order,
-        t=args.degree,
-        approximator=args.approximator,
-        centres=args.centres,
-        hidden=args.hidden,
-    )
-
 
 def cmd_build(args: argparse.Namespace) -> int:
-    structure = _structure(args)
+    structure = structure_of(args)
     params = None
     if args.parameters is not None:
         tuned = read_parameter_file(args.parameters)
         if tuned.structure is not None:
-            if _structure_given(args) and tuned.structure != structure:
+            if structure_given(args) and tuned.structure != structure:
                 raise UsageError(
                     f"{args.parameters} is for {tuned.structure}, the options ask for {structure}"
                 )
@@ -148,176 +132,6 @@ def cmd_build(args: argparse.Namespace) -> int:
         for path in paths:
             print(path)
     return EXIT_OK
-
-
-def _structure_given(args: argparse.Namespace) -> bool:
-    """Whether the command line set a structure option (not just the defaults)."""
-
-    return _structure(args) != ControllerStructure()
-
-
-def _parse_assignments(items: Sequence[str]) -> dict[str, float | int | bool | str]:
-    out: dict[str, float | int | bool | str] = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        if not sep or not name:
-            raise UsageError(f"expected NAME=VALUE, got {item!r}")
-        value: float | int | bool | str
-        if text.lower() in ("true", "false"):
-            value = text.lower() == "true"
-        else:
-            try:
-                value = int(text)
-            except ValueError:
-                try:
-                    value = float(text)
-                except ValueError:
-                    value = text
-        out[name] = value
-    return out
-
-
-def _parse_connections(items: Sequence[str], default: dict[str, str]) -> dict[str, str]:
-    if not items:
-        return dict(default)
-    out = {}
-    for item in items:
-        src, sep, dst = item.partition("->")
-        if not sep or not src.strip() or not dst.strip():
-            raise UsageError(f"expected SOURCE->TARGET, got {item!r}")
-        out[src.strip()] = dst.strip()
-    return out
-
-
-def _reference(args: argparse.Namespace) -> Reference:
-    kind = args.reference
-    if kind == "step":
-        return StepReference(final=args.step_value, time=args.step_time)
-    if kind == "sine":
-        return SineReference(args.sine_offset, args.sine_amplitude, args.sine_omega)
-    if kind.startswith("csv:"):
-        try:
-            return TableReference.from_csv(kind[4:])
-        except (OSError, ValueError) as exc:
-            raise UsageError(str(exc)) from exc
-    raise UsageError(f"--reference must be step, sine or csv:FILE, got {kind!r}")
-
-
-def _default_fmu(given: str | None, identifier: str) -> Path:
-    """``given``, or ``dist/<identifier>-native-fmi2.fmu`` when it exists (no Python
-    needed by the host, what ``--ssp`` then packs), else the Python ``dist/<identifier>.fmu``."""
-    if given is not None:
-        return Path(given)
-    native = Path("dist") / f"{identifier}-native-fmi2.fmu"
-    return native if native.is_file() else Path("dist") / f"{identifier}.fmu"
-
-
-def cmd_cosim(args: argparse.Namespace) -> int:
-    controller = _default_fmu(args.controller, "MTNController")
-    plant = _default_fmu(args.plant, "HydraulicServo")
-    if args.build and not (controller.is_file() and plant.is_file()):
-        build_all(controller.parent, _structure(args))
-    reference = _reference(args)
-    p2c = _parse_connections(args.feedback, {"y": "y"})
-    c2p = _parse_connections(args.drive, {"u": "u"})
-    ctrl_params: dict = {}
-    step_size = args.step_size
-    if args.parameters is not None:
-        if not controller.is_file():
-            raise UsageError(f"FMU not found: {controller}")
-        _, ctrl_params = _parameters_file(
-            args.parameters, _fmu_structure(controller), fmu=controller
-        )
-        if step_size is None and "sample_time" in ctrl_params:
-            step_size = float(ctrl_params["sample_time"])  # one sample per communication step
-    ctrl_params.update(_parse_assignments(args.set_controller))
-    plant_params = _parse_assignments(args.set_plant)
-    _check_times(args.stop_time, args.step_size)
-    # said once the FMUs took the input: after the run, or with its failure
-    warning = hydraulic_design_warning(controller, plant, ctrl_params)
-    try:
-        result = cosimulate(
-            controller,
-            plant,
-            reference,
-            args.stop_time,
-            step_size,
-            plant_to_controller=p2c,
-            controller_to_plant=c2p,
-            controller_parameters=ctrl_params,
-            plant_parameters=plant_params,
-            debug_logging=args.debug_logging,
-            loop=args.loop,
-            plant_interface=args.plant_interface,
-        )
-    except LoopUnavailableError as exc:
-        raise UsageError(str(exc)) from exc
-    except CosimulationError as exc:
-        if warning:
-            print(f"mtn-fmu cosim: {warning}", file=sys.stderr)
-        print(f"mtn-fmu cosim: {exc}", file=sys.stderr)
-        if exc.partial is not None and args.csv:
-            Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
-            write_csv(args.csv, exc.partial)
-            print(f"partial result written to {args.csv}", file=sys.stderr)
-        return EXIT_FAILED
-    if warning:
-        print(f"mtn-fmu cosim: {warning}", file=sys.stderr)
-    m = result.metrics()
-    mape = "undefined (the reference is zero somewhere)" if m.mape != m.mape else f"{m.mape:.4f} %"
-    print(f"RMSE {m.rmse:.5f}  MAE {m.mae:.5f}  MAPE {mape}")
-    print(f"controller: {controller}")
-    print(f"plant: {plant}")
-    print(f"loop: {result.loop} ({_LOOP_WHERE[result.loop]})")
-    if args.csv:
-        print(f"result: {result.write_csv(args.csv)}")
-    if args.plot:
-        scenario = _reference_text(reference)
-        title = run_title(
-            controller, plant, result.loop, scenario, result.step_size, args.stop_time
-        )
-        units = signal_units(controller, plant, p2c, c2p)
-        limits = {name: control_limits(controller, ctrl_params) for name in c2p}
-        print(f"plot: {result.plot(args.plot, title=title, units=units, limits=limits)}")
-    if args.ssp:
-        constant = args.reference == "step" and args.step_time == 0.0
-        path = write_ssp(
-            args.ssp,
-            controller,
-            plant,
-            plant_to_controller=p2c,
-            controller_to_plant=c2p,
-            controller_parameters=ctrl_params,
-            plant_parameters=plant_params,
-            stop_time=args.stop_time,
-            step_size=result.step_size,
-            reference_value=args.step_value if constant else None,
-        )
-        print(f"ssp: {path}")
-    return EXIT_OK
-
-
-def _check_times(stop_time: float, step_size: float | None) -> None:
-    """Refuse a ``--stop-time`` or ``--step-size`` that is not a finite number > 0, by its
-    option's name."""
-    for option, value in (("--stop-time", stop_time), ("--step-size", step_size)):
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise UsageError(f"{option} must be a finite number > 0, got {value:g}")
-
-
-#: Where ``cosimulate``'s loop ran, as ``mtn-fmu cosim`` prints it.
-_LOOP_WHERE = {"native": "in C, over the FMUs' own binaries", "python": "in Python, through FMPy"}
-
-
-def _reference_text(reference: Reference) -> str:
-    """The reference in words, for a figure's title."""
-    if isinstance(reference, StepReference):
-        return f"step {reference.initial:g} -> {reference.final:g} at {reference.time:g} s"
-    if isinstance(reference, SineReference):
-        return f"sine {reference.offset:g} + {reference.amplitude:g} sin({reference.omega:g} t)"
-    if isinstance(reference, TableReference):
-        return f"table reference ({len(reference.times)} points)"
-    return type(reference).__name__
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -441,25 +255,6 @@ def _interrupted(command: str, exc: KeyboardInterrupt) -> int:
     return 130
 
 
-def _parameters_file(path: Path | None, structure, fmu: Path | None = None):
-    """``(structure, values)`` of a parameters file (``mtn-fmu tune``'s output): the file's
-    structure must be the controller's."""
-
-    if path is None:
-        return structure, {}
-    tuned = read_parameter_file(path)
-    if fmu is not None:  # its names and value types against the FMU's parameters
-        variables = read_description(fmu, validate=False).modelVariables
-        types = {v.name: v.type for v in variables if v.causality == "parameter"}
-        check_parameter_types(tuned, types, f"the controller FMU {fmu.name}")
-    if tuned.structure is not None and structure is not None and tuned.structure != structure:
-        raise UsageError(
-            f"{path} is for a controller with {tuned.structure}; this one has {structure} "
-            f"(build one for it: mtn-fmu build --parameters {path})"
-        )
-    return tuned.structure or structure, tuned.values
-
-
 def _controller_values(args: argparse.Namespace, structure) -> dict:
     """The controller's start values: the preset's changes, then ``--set-controller``."""
 
@@ -469,28 +264,8 @@ def _controller_values(args: argparse.Namespace, structure) -> dict:
             f"preset {chosen.name!r} is for {chosen.structure}; the controller FMU is {structure}"
         )
     values = parameter_values(chosen.parameters(), structure, changed=True)
-    values.update(_parse_assignments(args.set_controller))
+    values.update(parse_assignments(args.set_controller))
     return values
-
-
-def _fmu_structure(path: Path):
-    """The controller structure an FMU was built with (its BuildOptions)."""
-
-    try:
-        read_description(path, validate=False)  # a refused archive or a bomb: FmuLoadError
-        with zipfile.ZipFile(path) as z:
-            options = read_build_options(z.read("modelDescription.xml"))
-    except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError) as exc:
-        raise UsageError(f"{path} is not a valid FMU: {exc}") from exc
-    if not options:
-        raise UsageError(f"{path} was not built by mtn-fmu (no BuildOptions): give its parameters")
-    return ControllerStructure(
-        n=int(options["n"]),
-        t=int(options["t"]),
-        approximator=options["approximator"],
-        centres=int(options.get("centres", 3)),
-        hidden=int(options.get("hidden", 20)),
-    )
 
 
 def _margins_tuned(args: argparse.Namespace) -> int:
@@ -512,7 +287,7 @@ def _margins_tuned(args: argparse.Namespace) -> int:
     plant = Path(args.plant)
     if not plant.is_file():
         raise UsageError(f"FMU not found: {plant}")
-    plant_values = _parse_assignments(args.set_plant)
+    plant_values = parse_assignments(args.set_plant)
     constants = plant_constants(plant)
     constants.update({k: float(v) for k, v in plant_values.items() if k in constants})
     if args.vary:
@@ -524,7 +299,7 @@ def _margins_tuned(args: argparse.Namespace) -> int:
             )
         constants = {n: constants[n] for n in args.vary}
     values = dict(study.controller_parameters)
-    values.update(_parse_assignments(args.set_controller))
+    values.update(parse_assignments(args.set_controller))
     with tempfile.TemporaryDirectory(prefix="mtn-fmu-margins-") as tmp:
         controller = Path(args.controller) if args.controller else None
         if controller is None:
@@ -538,7 +313,7 @@ def _margins_tuned(args: argparse.Namespace) -> int:
                 ) from exc
         if not controller.is_file():
             raise UsageError(f"FMU not found: {controller}")
-        built_for = _fmu_structure(controller)
+        built_for = fmu_structure(controller)
         if built_for != study.structure:
             raise UsageError(
                 f"{args.parameters} is for {study.structure}; {controller.name} is {built_for}"
@@ -615,18 +390,18 @@ def _cmd_margins(args: argparse.Namespace) -> int:
         for path in (controller, plant):
             if not path.is_file():
                 raise UsageError(f"FMU not found: {path}")
-        structure = _fmu_structure(controller)
+        structure = fmu_structure(controller)
         values = _controller_values(args, structure)
         connections = Connections(
-            plant_to_controller=tuple(_parse_connections(args.feedback, {"y": "y"}).items()),
-            controller_to_plant=tuple(_parse_connections(args.drive, {"u": "u"}).items()),
+            plant_to_controller=tuple(parse_connections(args.feedback, {"y": "y"}).items()),
+            controller_to_plant=tuple(parse_connections(args.drive, {"u": "u"}).items()),
         )
         result = run_margins(
             controller,
             plant,
             spec=spec,
             controller_parameters=values,
-            plant_parameters=_parse_assignments(args.set_plant),
+            plant_parameters=parse_assignments(args.set_plant),
             connections=connections,
             workers=args.workers,
             scheduler=args.scheduler,
@@ -640,6 +415,9 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     return _margins_report(result, args.output_dir)
 
 
+#: ``mtn-fmu tune``'s default wall-time bound (s).
+TUNE_TIMEOUT = 3600.0
+
 #: The request's fields as the library's messages name them, and their options.
 _TUNE_FIELDS = re.compile(
     r"\b(u_min|u_max|y_step|y_min|y_max|max_time|sample_time)\b|^(bandwidth|order)(?= must)"
@@ -652,8 +430,8 @@ def _tune_flags(message: str) -> str:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    (output, feedback), *more = _parse_connections(args.feedback, {"y": "y"}).items()
-    (drive, plant_input), *more_drive = _parse_connections(args.drive, {"u": "u"}).items()
+    (output, feedback), *more = parse_connections(args.feedback, {"y": "y"}).items()
+    (drive, plant_input), *more_drive = parse_connections(args.drive, {"u": "u"}).items()
     if more or more_drive or feedback != "y" or drive != "u":
         raise UsageError("tune connects one plant output to y and u to one plant input")
     try:
@@ -667,20 +445,40 @@ def cmd_tune(args: argparse.Namespace) -> int:
             bandwidth=args.bandwidth,
             sample_time=args.sample_time,
             order=args.order,
-            plant_parameters=tuple(_parse_assignments(args.set_plant).items()),
+            plant_parameters=tuple(parse_assignments(args.set_plant).items()),
             y_min=args.y_min,
             y_max=args.y_max,
             max_time=args.max_time,
         )
-        result = tune(request, progress=lambda text: print(_tune_flags(text), file=sys.stderr))
     except TuneInputError as exc:
         raise UsageError(_tune_flags(str(exc))) from exc
-    except TuneError as exc:
-        print(f"mtn-fmu tune: {_tune_flags(str(exc))}", file=sys.stderr)
-        return EXIT_FAILED
+    timeout = timeout_option(args.timeout) or TUNE_TIMEOUT
+    for path in (args.output, args.plot):
+        if path:
+            check_writable_file(path)  # before the experiments: exit 2
+    # the experiments and the check in a child process: a plant FMU that crashes or hangs
+    # ends it, not the tool; its temporary files (the compiler's too) go with the guard's
+    with RunGuard(math.inf):
+        try:
+            result = run_isolated(
+                lambda guard: tune(request, progress=lambda text: guard.say(_tune_flags(text))),
+                timeout,
+            )
+        except TuneInputError as exc:
+            raise UsageError(_tune_flags(str(exc))) from exc
+        except TuneError as exc:
+            print(f"mtn-fmu tune: {_tune_flags(str(exc))}", file=sys.stderr)
+            return EXIT_FAILED
+        except Interrupted as exc:
+            where = f" {exc.where}" if exc.where else ""
+            print(f"mtn-fmu tune: interrupted ({exc}){where}; nothing written", file=sys.stderr)
+            return exc.exit_code
+        except IsolatedRunError as exc:
+            print(f"mtn-fmu tune: {exc}; nothing written", file=sys.stderr)
+            return EXIT_FAILED
     print(result.report())
     if args.plot:
-        print(f"plot: {result.plot(args.plot)}")
+        print(f"plot: {save_figure(result.figure(), args.plot, dpi=100)}")
     if not result.passed:
         failed = [f"{c.name} ({'; '.join(c.failures)})" for c in result.checks if not c.passed]
         print(f"mtn-fmu tune: no design passed the check: {', '.join(failed)}", file=sys.stderr)

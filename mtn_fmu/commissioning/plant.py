@@ -17,6 +17,7 @@ from mtn_fmu.commissioning.request import (
     TuneInputError,
     TuneRequest,
 )
+from mtn_fmu.cosim.guard import active
 from mtn_fmu.cosim.loader import FmuLoadError, extract_fmu, initialize
 
 __all__ = [
@@ -156,11 +157,15 @@ class PlantRunner:
         get, set_ = (fmu.getFloat64, fmu.setFloat64) if v3 else (fmu.getReal, fmu.setReal)
         y = np.full(len(u) + 1, np.nan)
         k, call = 0, "get" + ("Float64" if v3 else "Real")
+        monitor = active()  # where the run is, for a message if the plant crashes or hangs
+        monitor.note(f"plant experiment {self.runs}", 0.0)
+        clock = monitor.clock
         try:
             y[0] = get([self.vr_out])[0]
             self._finite(y[0], 0.0)
             for k, value in enumerate(u):
                 call = "set" + ("Float64" if v3 else "Real")
+                clock[0] = k * h
                 set_([self.vr_in], [float(value)])
                 call = "doStep"
                 done = fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
@@ -221,5 +226,11 @@ class PlantRunner:
     def __enter__(self) -> PlantRunner:
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, kind: object, exc: object, traceback: object) -> None:
+        if isinstance(exc, KeyboardInterrupt):
+            # SIGINT or SIGTERM: the instance is not called again (a call may have been
+            # broken); the process ends soon, it is left to it
+            self._fmu, self._initial = None, None
+            self.fmu.remove()
+            return
         self.dispose()

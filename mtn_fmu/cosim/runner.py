@@ -21,16 +21,22 @@ import shutil
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 from fmpy.util import write_csv
 from numpy.typing import NDArray
 
 from controller_fmu.variables import coarse_step_message
 from mtn_fmu.cosim.checks import check_connections, check_supported, initialize_reporting
+from mtn_fmu.cosim.fmi_calls import (
+    TERMINATE,
+    StepRefusedError,
+    function_name,
+    loop_calls,
+    refused_error,
+)
+from mtn_fmu.cosim.guard import RunRecord, active, interrupted
 from mtn_fmu.cosim.loader import (
     FmuLoadError,
     LoadedFmu,
@@ -220,12 +226,20 @@ def cosimulate(
         are attached.
     mtn_fmu.cosim.native_loop.LoopUnavailableError
         ``loop="native"`` where the native loop cannot run.
+    mtn_fmu.cosim.guard.Interrupted
+        A ``KeyboardInterrupt`` (SIGINT; SIGTERM too under a
+        :class:`~mtn_fmu.cosim.guard.RunGuard`) during the run, with the points completed
+        before it (``partial``). No FMU is called after it (a PythonFMU slave whose call it
+        broke would crash the process in ``fmi2Terminate``): the instances are left to the
+        process's end, their extracted files removed. (The result arrays come from
+        :func:`mtn_fmu.cosim.guard.active`, which a watchdog reads the partial result from.)
     """
     if loop not in LOOPS:
         raise InputError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
     p2c = dict(plant_to_controller or {"y": "y"})
     c2p = dict(controller_to_plant or {"u": "u"})
     log: list[str] = []
+    monitor, record, stopped = active(), None, False
     ctrl = load_fmu(Path(controller_fmu), "controller", log, debug_logging)
     try:
         plant = load_fmu(Path(plant_fmu), "plant", log, debug_logging, plant_interface)
@@ -277,8 +291,11 @@ def cosimulate(
             *plant_out,
             *[c for c in ctrl_out if c not in plant_out],
         ]
-        plant_rows = np.full((steps + 1, len(plant_out)), np.nan)
-        ctrl_rows = np.full((steps + 1, len(ctrl_out)), np.nan)
+        plant_rows = monitor.array("plant", (steps + 1, len(plant_out)))
+        ctrl_rows = monitor.array("controller", (steps + 1, len(ctrl_out)))
+        record = RunRecord(columns, plant_out, ctrl_out, times, refs, plant_rows, ctrl_rows)
+        monitor.attach(record)
+        monitor.note("co-simulation")
         measured = _measurement(
             plant_rows, feed, steps, measurement_noise, times, measurement_delay, quantization
         )
@@ -299,7 +316,7 @@ def cosimulate(
                 plant,
             )
             k = (_native_loop if native else _loop)(run)
-        except _StepRefusedError as exc:
+        except StepRefusedError as exc:
             k = exc.k
             rows = _rows(columns, times, refs, plant_rows, ctrl_rows, plant_out, ctrl_out)
             partial = _structured(columns, rows[: k + 1])
@@ -320,13 +337,21 @@ def cosimulate(
             loop="native" if native else "python",
             plant_interface=plant.interface,
         )
+    except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM under a guard: Interrupted
+        stopped = True
+        raise interrupted(exc, record) from None
     finally:
+        if record is not None:
+            monitor.detach(record)
         for fmu in (ctrl, plant):
-            try:
-                fmu.instance.terminate()
-            except Exception:  # terminate may be refused after an error; free regardless
-                pass
-            fmu.instance.freeInstance()
+            # after an interrupt no FMU is called again: a PythonFMU slave whose call was
+            # broken crashes the process in terminate; the process ends soon, leak them
+            if not stopped:
+                try:
+                    fmu.instance.terminate()
+                except Exception:  # terminate may be refused after an error; free regardless
+                    pass
+                fmu.instance.freeInstance()
             shutil.rmtree(fmu.unzipped, ignore_errors=True)
 
 
@@ -358,119 +383,6 @@ def _choose_loop(loop: str, ctrl: LoadedFmu, plant: LoadedFmu) -> bool:
     if reason is not None and loop == "native":
         raise LoopUnavailableError(reason)
     return reason is None
-
-
-class _StepRefusedError(RunError):
-    """An FMU call of the loop returned a status worse than warning at point ``k``;
-    ``call`` is FMPy's exception for it."""
-
-    def __init__(self, call: Exception, role: str, k: int) -> None:
-        super().__init__(f"{role} {call}".rstrip("."))
-        self.call, self.k = call, k
-
-
-#: Prototypes of the FMI 2.0 calls of the loop with plain addresses for the arrays, so that
-#: the FMU reads and writes the result arrays in place (no copy per call).
-_GET_SET = ctypes.CFUNCTYPE(
-    ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p
-)
-_DO_STEP = ctypes.CFUNCTYPE(
-    ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
-)
-#: The FMI 3.0 ones (``nValues`` after the values; doStep's four results by address).
-_GET_SET3 = ctypes.CFUNCTYPE(
-    ctypes.c_int,
-    ctypes.c_void_p,
-    ctypes.c_void_p,
-    ctypes.c_size_t,
-    ctypes.c_void_p,
-    ctypes.c_size_t,
-)
-_DO_STEP3 = ctypes.CFUNCTYPE(
-    ctypes.c_int,
-    ctypes.c_void_p,
-    ctypes.c_double,
-    ctypes.c_double,
-    ctypes.c_bool,
-    ctypes.c_void_p,
-    ctypes.c_void_p,
-    ctypes.c_void_p,
-    ctypes.c_void_p,
-)
-
-#: A status the loop's doStep of an FMI 3.0 FMU reports when the FMU asked to terminate
-#: the simulation (``terminateSimulation``); above every FMI status.
-_TERMINATE = 100
-
-
-def _raw(instance: Any, name: str, prototype: Any) -> Callable[..., int]:
-    """The FMI function itself (no FMPy status wrapper; the loop checks the status it
-    returns), called through ``prototype``."""
-    return prototype(ctypes.cast(getattr(instance.dll, name), ctypes.c_void_p).value)
-
-
-def _calls(fmu: LoadedFmu) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int]]:
-    """``(get, set, do_step)`` of the loop with FMI 2.0's arguments, for either version
-    (through model exchange, ``do_step`` integrates with CVODE in Python)."""
-    inst = fmu.instance
-    if fmu.interface == "me":
-        get, set_, _ = _calls_getset(fmu)
-
-        def integrate(c: int, t: float, h: float, no_set_state: int) -> int:
-            return inst.do_step_status(t, h)
-
-        return get, set_, integrate
-    return _calls_getset(fmu)
-
-
-def _calls_getset(
-    fmu: LoadedFmu,
-) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int]]:
-    inst = fmu.instance
-    if fmu.version == 2:
-        return (
-            _raw(inst, "fmi2GetReal", _GET_SET),
-            _raw(inst, "fmi2SetReal", _GET_SET),
-            _raw(inst, "fmi2DoStep", _DO_STEP) if fmu.interface == "cs" else None,
-        )
-    get3, set3 = _raw(inst, "fmi3GetFloat64", _GET_SET3), _raw(inst, "fmi3SetFloat64", _GET_SET3)
-    step3 = None if fmu.interface == "me" else _raw(inst, "fmi3DoStep", _DO_STEP3)
-    flags = (ctypes.c_bool * 3)()
-    reached = ctypes.c_double()
-    at = ctypes.addressof(flags)
-    event, stop, early, last = at, at + 1, at + 2, ctypes.addressof(reached)
-
-    def get(c: int, vr: int, n: int, values: int) -> int:
-        return get3(c, vr, n, values, n)
-
-    def set_(c: int, vr: int, n: int, values: int) -> int:
-        return set3(c, vr, n, values, n)
-
-    def do_step(c: int, t: float, h: float, no_set_state: int) -> int:
-        flags[1] = False
-        status = step3(c, t, h, True, event, stop, early, last)
-        return _TERMINATE if status <= 1 and flags[1] else status
-
-    return get, set_, do_step
-
-
-def _function_name(fmu: LoadedFmu, call: str) -> str:
-    """``fmi2GetReal`` or ``fmi3GetFloat64`` etc. for ``call`` in get, set, doStep."""
-    if call == "doStep":
-        if fmu.interface == "me":  # CVODE's integration of the ME plant: say why it failed
-            failure = getattr(fmu.instance, "failure", None)
-            return f"the model-exchange integration ({failure})" if failure else "the ME step"
-        return f"fmi{fmu.version}DoStep"
-    real = "Real" if fmu.version == 2 else "Float64"
-    return f"fmi{fmu.version}{call.capitalize()}{real}"
-
-
-def _refused(status: int, role: str, function: str, k: int) -> _StepRefusedError:
-    if status == _TERMINATE:
-        call: Exception = RuntimeError(f"{function} asked to terminate the simulation")
-    else:
-        call = FMICallException(function, status)
-    return _StepRefusedError(call, role, k)
 
 
 class _Measured:
@@ -557,8 +469,8 @@ def _loop(run: _LoopRun) -> int:
     drive, drive_scale, ctrl_fmu, plant_fmu = run.drive, run.drive_scale, run.ctrl, run.plant
     read_plant, write_ctrl, read_ctrl, write_plant = ports
     ctrl, plant = ctrl_fmu.instance, plant_fmu.instance
-    get_p, set_p, step_p = _calls(plant_fmu)
-    get_c, set_c, step_c = _calls(ctrl_fmu)
+    get_p, set_p, step_p = loop_calls(plant_fmu)
+    get_c, set_c, step_c = loop_calls(ctrl_fmu)
     pc, cc = plant.component, ctrl.component
     address = ctypes.addressof
     p_vr, p_n = address(read_plant.vrs), read_plant.n
@@ -578,10 +490,10 @@ def _loop(run: _LoopRun) -> int:
     t_list = times.tolist()
     r_list = refs.tolist()
 
-    def refused(status: int, what: str, k: int) -> _StepRefusedError:
+    def refused(status: int, what: str, k: int) -> StepRefusedError:
         role, call = what.split(" ")
         fmu = plant_fmu if role == "plant" else ctrl_fmu
-        return _refused(status, role, _function_name(fmu, call), k)
+        return refused_error(status, role, function_name(fmu, call), k)
 
     for k in range(steps + 1):
         t = t_list[k]
@@ -656,8 +568,8 @@ def _native_loop(run: _LoopRun) -> int:
         raise RunError(f"the native loop could not quantise {stop.value}")
     role, fmi2, fmi3 = CALLS[stop.call]
     fmu = plant_fmu if role == "plant" else ctrl_fmu
-    status = _TERMINATE if stop.kind == STOP_TERMINATE else stop.status
-    raise _refused(status, role, fmi2 if fmu.version == 2 else fmi3, stop.point)
+    status = TERMINATE if stop.kind == STOP_TERMINATE else stop.status
+    raise refused_error(status, role, fmi2 if fmu.version == 2 else fmi3, stop.point)
 
 
 def _rows(
