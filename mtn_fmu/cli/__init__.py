@@ -29,6 +29,7 @@ from pathlib import Path
 
 from controller_fmu.native.toolchain import add_platforms_option
 from mtn_fmu import __version__
+from mtn_fmu.cosim.model_exchange import RELATIVE_TOLERANCE
 from mtn_fmu.cli.commands import (
     EXIT_FAILED,
     EXIT_USAGE,
@@ -64,6 +65,27 @@ def _add_structure_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--hidden", type=int, default=d.hidden, help=f"BPNN hidden neurons (default {d.hidden})"
+    )
+
+
+def _add_interface_options(p: argparse.ArgumentParser, plant_interface: bool = True) -> None:
+    """``--plant-interface`` (unless ``plant_interface`` is false) and ``--me-tolerance``."""
+    if plant_interface:
+        p.add_argument(
+            "--plant-interface",
+            choices=("cs", "me"),
+            default=None,
+            help="run the plant through co-simulation (cs) or model exchange (me: CVODE "
+            "integrates it here); default: co-simulation where the plant FMU has it, else "
+            "model exchange",
+        )
+    p.add_argument(
+        "--me-tolerance",
+        type=float,
+        default=None,
+        metavar="RTOL",
+        help=f"CVODE's relative tolerance for a model-exchange plant (default "
+        f"{RELATIVE_TOLERANCE:g}; the absolute one is it times each state's nominal)",
     )
 
 
@@ -195,6 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
         "integrates it, in the Python loop); default: co-simulation where the plant FMU has "
         "it, else model exchange",
     )
+    _add_interface_options(c, plant_interface=False)
     c.set_defaults(func=cmd_cosim)
 
     d = sub.add_parser("docs", help="write the FMU variable tables as Markdown")
@@ -276,6 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --parameters: a plant parameter to perturb (repeatable; default: every "
         "real parameter that is not an initial state)",
     )
+    _add_interface_options(g)
     g.set_defaults(func=cmd_margins)
 
     tu = sub.add_parser(
@@ -287,7 +311,11 @@ def build_parser() -> argparse.ArgumentParser:
         "write the parameter values by FMU variable name to --output. Exit 0 a design "
         "passed its check, 1 none did (what failed on stderr), 2 unusable input.",
     )
-    tu.add_argument("--plant", required=True, help="the plant FMU (FMI 2.0 or 3.0 co-simulation)")
+    tu.add_argument(
+        "--plant",
+        required=True,
+        help="the plant FMU (FMI 2.0 or 3.0, co-simulation or model exchange)",
+    )
     tu.add_argument("--feedback", action="append", default=[], metavar="PLANT_OUT->y")
     tu.add_argument("--drive", action="append", default=[], metavar="u->PLANT_IN")
     tu.add_argument("--u-min", type=float, required=True, help="lower limit of the input")
@@ -305,6 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     tu.add_argument("--set-plant", action="append", default=[], metavar="NAME=VALUE")
     tu.add_argument("--output", type=Path, required=True, metavar="FILE.toml")
     tu.add_argument("--plot", default="", help="also plot the experiments and the check (PNG)")
+    _add_interface_options(tu)
     tu.set_defaults(func=cmd_tune)
 
     v = sub.add_parser("validate", help="validate FMUs with FMPy")

@@ -36,9 +36,10 @@ from mtn_fmu.commissioning import (
 from mtn_fmu.cosim import CosimulationError, cosimulate
 from mtn_fmu.cosim.checks import hydraulic_design_warning
 from mtn_fmu.cosim.labels import control_limits, run_title, signal_units
-from mtn_fmu.cosim.loader import FmuLoadError, read_description
+from mtn_fmu.cosim.loader import FmuLoadError, describe_interface, interface_of, read_description
+from mtn_fmu.cosim.model_exchange import ModelExchangeSettings
 from mtn_fmu.cosim.native_loop import LoopUnavailableError, library_path
-from mtn_fmu.cosim.ssp import write_ssp
+from mtn_fmu.cosim.ssp import check_ssp_plant, write_ssp
 from mtn_fmu.errors import InputError
 from mtn_fmu.outputs import atomic_write_text
 from mtn_fmu.parameter_file import check_parameter_types, read_parameter_file
@@ -232,6 +233,9 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     ctrl_params.update(_parse_assignments(args.set_controller))
     plant_params = _parse_assignments(args.set_plant)
     _check_times(args.stop_time, args.step_size)
+    me_settings = _me_settings(args, plant)
+    if args.ssp and plant.is_file():  # refused before the run, not after it
+        check_ssp_plant(plant)
     # said once the FMUs took the input: after the run, or with its failure
     warning = hydraulic_design_warning(controller, plant, ctrl_params)
     try:
@@ -248,6 +252,7 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             debug_logging=args.debug_logging,
             loop=args.loop,
             plant_interface=args.plant_interface,
+            plant_me_settings=me_settings,
         )
     except LoopUnavailableError as exc:
         raise UsageError(str(exc)) from exc
@@ -266,7 +271,8 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     mape = "undefined (the reference is zero somewhere)" if m.mape != m.mape else f"{m.mape:.4f} %"
     print(f"RMSE {m.rmse:.5f}  MAE {m.mae:.5f}  MAPE {mape}")
     print(f"controller: {controller}")
-    print(f"plant: {plant}")
+    ran = describe_interface(result.plant_interface, me_settings)
+    print(f"plant: {plant}" + (f", through {ran}" if result.plant_interface == "me" else ""))
     print(f"loop: {result.loop} ({_LOOP_WHERE[result.loop]})")
     if args.csv:
         print(f"result: {result.write_csv(args.csv)}")
@@ -292,8 +298,26 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             step_size=result.step_size,
             reference_value=args.step_value if constant else None,
         )
-        print(f"ssp: {path}")
+        there = " (its masters run the plant through co-simulation)"
+        print(f"ssp: {path}" + (there if result.plant_interface == "me" else ""))
     return EXIT_OK
+
+
+def _me_settings(args: argparse.Namespace, plant: Path) -> ModelExchangeSettings | None:
+    """The model-exchange settings ``--me-tolerance`` gives (``None`` without it), refused
+    for a plant that runs through co-simulation (it would change nothing)."""
+    if args.me_tolerance is None:
+        return None
+    try:
+        settings = ModelExchangeSettings(relative_tolerance=args.me_tolerance)
+    except InputError as exc:
+        raise UsageError(str(exc).replace("relative_tolerance", "--me-tolerance")) from exc
+    if plant.is_file() and interface_of(plant, args.plant_interface) != "me":
+        raise UsageError(
+            f"--me-tolerance is for a model-exchange plant; {plant.name} runs through "
+            "co-simulation (add --plant-interface me to integrate it here)"
+        )
+    return settings
 
 
 def _check_times(stop_time: float, step_size: float | None) -> None:
@@ -363,7 +387,8 @@ def cmd_regress(args: argparse.Namespace) -> int:
     )
     for o in report.outcomes:
         stream = sys.stdout if o.status == "passed" else sys.stderr
-        print(f"{o.status.upper():6s} {o.name} ({o.duration:.1f} s)", file=stream)
+        ran = "; plant through model exchange" if o.plant_interface.startswith("model") else ""
+        print(f"{o.status.upper():6s} {o.name} ({o.duration:.1f} s{ran})", file=stream)
         if o.status != "passed":
             for line in o.details():
                 print(f"       {line}", file=stream)
@@ -412,6 +437,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print("mtn-fmu sweep: interrupted; run the same command again to resume", file=sys.stderr)
         return EXIT_FAILED
     print(result.headline())
+    print(f"plant: through {result.plant_interface}")
     print(f"table: {result.table_path}; summary: {result.output_dir / 'summary.md'}")
     if result.failed or result.violated:
         return EXIT_FAILED
@@ -509,6 +535,7 @@ def _margins_tuned(args: argparse.Namespace) -> int:
         constants = {n: constants[n] for n in args.vary}
     values = dict(study.controller_parameters)
     values.update(_parse_assignments(args.set_controller))
+    _me_settings(args, plant)
     with tempfile.TemporaryDirectory(prefix="mtn-fmu-margins-") as tmp:
         controller = Path(args.controller) if args.controller else None
         if controller is None:
@@ -541,6 +568,8 @@ def _margins_tuned(args: argparse.Namespace) -> int:
             output_dir=args.output_dir,
             progress=not args.no_progress,
             title=f"{args.parameters.name}: {controller.name} on {plant.name}",
+            plant_interface=args.plant_interface,
+            me_tolerance=args.me_tolerance,
         )
     return _margins_report(result, args.output_dir)
 
@@ -583,6 +612,7 @@ def cmd_margins(args: argparse.Namespace) -> int:
         for path in (controller, plant):
             if not path.is_file():
                 raise UsageError(f"FMU not found: {path}")
+        _me_settings(args, plant)
         structure = _fmu_structure(controller)
         values = _controller_values(args, structure)
         connections = Connections(
@@ -601,6 +631,8 @@ def cmd_margins(args: argparse.Namespace) -> int:
             output_dir=args.output_dir,
             progress=not args.no_progress,
             title=f"preset {chosen.name}, {controller.name} on {plant.name}",
+            plant_interface=args.plant_interface,
+            me_tolerance=args.me_tolerance,
         )
     return _margins_report(result, args.output_dir)
 
@@ -631,6 +663,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
             sample_time=args.sample_time,
             order=args.order,
             plant_parameters=tuple(_parse_assignments(args.set_plant).items()),
+            plant_interface=args.plant_interface,
+            me_tolerance=args.me_tolerance,
         )
         result = tune(request, progress=lambda text: print(text, file=sys.stderr))
     except TuneInputError as exc:

@@ -227,6 +227,8 @@ def check(
                 controller_parameters=values,
                 plant_parameters=dict(request.plant_parameters),
                 record_controller=("u", "inv_b_hat"),
+                plant_interface=request.plant_interface,
+                plant_me_settings=request.me_settings,
                 **options,
             )
         except CosimulationError as exc:

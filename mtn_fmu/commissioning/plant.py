@@ -37,8 +37,8 @@ class PlantRunner:
     def __init__(self, request: TuneRequest, step_size: float) -> None:
         path = request.plant_fmu
         try:
-            self.fmu = extract_fmu(path)
-        except FmuLoadError as exc:  # missing, not an FMU, not co-simulation: the user's
+            self.fmu = extract_fmu(path, request.plant_interface, request.me_settings)
+        except FmuLoadError as exc:  # missing, not an FMU, without the interface: the user's
             raise TuneInputError(str(exc)) from exc
         md = self.fmu.description
         self.description = md

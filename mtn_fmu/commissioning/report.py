@@ -29,6 +29,7 @@ from mtn_fmu.commissioning.request import (
     TuneRequest,
 )
 from mtn_fmu.cosim.labels import declared_units
+from mtn_fmu.cosim.loader import describe_interface, interface_of
 from mtn_fmu.parameter_file import toml_value, write_parameter_file
 from mtn_fmu.plotting import axis_label, case_colours, save, subplots
 
@@ -130,9 +131,13 @@ class TuneResult:
         f, d = self.findings, self.design
         poles = ", ".join(_complex(p) for p in f.poles)
         restore = "FMU state get/set" if f.restore == "state" else "a fresh instance"
+        ran = describe_interface(
+            interface_of(self.request.plant_fmu, self.request.plant_interface),
+            self.request.me_settings,
+        )
         lines = [
-            f"plant: {self.request.plant_fmu.name} ({f.runs} experiments, each from the "
-            f"initial state by {restore})",
+            f"plant: {self.request.plant_fmu.name} through {ran} ({f.runs} experiments, "
+            f"each from the initial state by {restore})",
             f"  relative degree n = {f.order} (fit error by order: "
             + ", ".join(f"{k}: {v:.2g}" for k, v in f.fit_error.items())
             + ")",

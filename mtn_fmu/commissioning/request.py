@@ -9,7 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from mtn_fmu.errors import InputError, RunError
+from mtn_fmu.cosim.loader import INTERFACES
+from mtn_fmu.cosim.model_exchange import ModelExchangeSettings
+from mtn_fmu.errors import InputError, RunError, did_you_mean
 from mtn_fmu.parameters import ParameterValue
 from mtn_fmu.validation import require, require_integer, require_number
 
@@ -57,7 +59,7 @@ class TuneRequest:
     Attributes
     ----------
     plant_fmu : Path
-        An FMI 2.0 or 3.0 co-simulation FMU.
+        An FMI 2.0 or 3.0 FMU, co-simulation or model exchange.
     output, input : str
         The plant output fed back as ``y`` and the plant input ``u`` drives.
     u_min, u_max : float
@@ -74,6 +76,12 @@ class TuneRequest:
         The relative degree ``n``; default: found by the experiments.
     plant_parameters : tuple of (name, value)
         Start values for the plant FMU (the plant as it will be run).
+    plant_interface : {None, "cs", "me"}
+        How the plant runs, in the experiments and the check: co-simulation or model
+        exchange (CVODE integrates it); default co-simulation where the FMU has it.
+    me_tolerance : float, optional
+        CVODE's relative tolerance for a model-exchange plant (default
+        :data:`~mtn_fmu.cosim.model_exchange.RELATIVE_TOLERANCE`).
     """
 
     plant_fmu: Path
@@ -86,6 +94,8 @@ class TuneRequest:
     sample_time: float | None = None
     order: int | None = None
     plant_parameters: tuple[tuple[str, ParameterValue], ...] = ()
+    plant_interface: str | None = None
+    me_tolerance: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "plant_fmu", Path(self.plant_fmu))
@@ -104,6 +114,17 @@ class TuneRequest:
         if self.order is not None:
             require_integer("order", self.order, minimum=1, error=error)
             require(self.order <= 5, "order", "must be an integer in 1..5", self.order, error)
+        if self.plant_interface is not None and self.plant_interface not in INTERFACES:
+            raise TuneInputError(
+                f"plant_interface must be one of {', '.join(INTERFACES)}"
+                f"{did_you_mean(str(self.plant_interface), INTERFACES)}, got "
+                f"{self.plant_interface!r}"
+            )
+        if self.me_tolerance is not None:
+            try:
+                ModelExchangeSettings(relative_tolerance=self.me_tolerance)
+            except InputError as exc:
+                raise TuneInputError(str(exc).replace("relative_tolerance", "me_tolerance"))
         require(
             bool(self.output) and bool(self.input),
             "the connections",
@@ -111,6 +132,13 @@ class TuneRequest:
             (self.output, self.input),
             error,
         )
+
+    @property
+    def me_settings(self) -> ModelExchangeSettings | None:
+        """How CVODE integrates a model-exchange plant: ``None`` without ``me_tolerance``."""
+        if self.me_tolerance is None:
+            return None
+        return ModelExchangeSettings(relative_tolerance=self.me_tolerance)
 
     @property
     def u_rest(self) -> float:

@@ -46,15 +46,18 @@ __all__ = [
     "ALWAYS_LOGGED",
     "DEFAULT_MAX_UNPACKED",
     "INTERFACES",
+    "INTERFACE_NAMES",
     "MAX_UNPACKED_VARIABLE",
     "ExtractedFmu",
     "FmuLoadError",
     "LoadedFmu",
     "check_archive",
     "choose_interface",
+    "describe_interface",
     "extract_archive",
     "extract_fmu",
     "initialize",
+    "interface_of",
     "load_fmu",
     "max_unpacked",
     "model_identifier",
@@ -143,6 +146,31 @@ def choose_interface(md: Any, path: Path, interface: str | None) -> str:
     return interface
 
 
+def interface_of(path: str | Path, interface: str | None = None) -> str:
+    """The interface (one of :data:`INTERFACES`) the FMU at ``path`` runs through when
+    ``interface`` is asked for (``None``: co-simulation where it has it), without extracting it.
+
+    Raises
+    ------
+    FmuLoadError
+        As :func:`choose_interface`, or the file is not a readable FMU.
+    """
+    return choose_interface(read_description(Path(path)), Path(path), interface)
+
+
+#: How reports name the interfaces of :data:`INTERFACES`.
+INTERFACE_NAMES = {"cs": "co-simulation", "me": "model exchange"}
+
+
+def describe_interface(interface: str, me_settings: ModelExchangeSettings | None = None) -> str:
+    """How reports say a plant ran: ``"co-simulation"``, or ``"model exchange (CVODE BDF,
+    relative tolerance 1e-10)"`` with ``me_settings``' tolerance (default: the default)."""
+    if interface != "me":
+        return INTERFACE_NAMES.get(interface, interface)
+    tol = (me_settings or ModelExchangeSettings()).relative_tolerance
+    return f"model exchange (CVODE BDF, relative tolerance {tol:g})"
+
+
 def model_identifier(md: Any, interface: str) -> str:
     """The model identifier of ``md``'s ``interface`` (one of :data:`INTERFACES`)."""
     return (md.coSimulation if interface == "cs" else md.modelExchange).modelIdentifier
@@ -169,8 +197,8 @@ def extract_fmu(
     FmuLoadError
         The file is missing, a refused archive (an absolute, backslash, drive, ``..`` or
         symbolic-link entry, more than :func:`max_unpacked` bytes), not an FMU, of another
-        FMI version, without the interface asked for, or a Python FMU without the resource
-        file its runtime needs.
+        FMI version, without the interface asked for, ``me_settings`` for an FMU that runs
+        through co-simulation, or a Python FMU without the resource file its runtime needs.
     OutputError
         The temporary directory has no room for the files.
     """
@@ -181,6 +209,11 @@ def extract_fmu(
             f"{path} is an FMI {md.fmiVersion} FMU; co-simulation needs FMI 2.0 or 3.0"
         )
     chosen = choose_interface(md, path, interface)
+    if me_settings is not None and chosen != "me":
+        raise FmuLoadError(
+            f"{path.name} runs through co-simulation (it integrates itself): a model-exchange "
+            "tolerance does not apply to it; ask for the model-exchange interface (me) to use one"
+        )
     unzipped = extract_archive(path, include=_needed)
     try:
         # PythonFMU's runtime dereferences resources/slavemodule.txt without checking it:
@@ -244,14 +277,16 @@ def load_fmu(
     log: list[str],
     debug: bool = False,
     interface: str | None = None,
+    me_settings: ModelExchangeSettings | None = None,
 ) -> LoadedFmu:
     """Extract and instantiate the FMU at ``path`` as instance ``name``, through
-    ``interface`` (see :func:`extract_fmu`).
+    ``interface``, integrated with ``me_settings`` through model exchange (see
+    :func:`extract_fmu`).
 
     Errors and warnings always reach ``log`` (the categories of :data:`ALWAYS_LOGGED` that the
     FMU declares); with ``debug`` every category does.
     """
-    extracted = extract_fmu(path, interface)
+    extracted = extract_fmu(path, interface, me_settings)
     try:
         fmu = extracted.instantiate(name, log)
     except Exception:

@@ -37,6 +37,7 @@ from mtn_fmu.cosim.loader import (
     load_fmu,
     require_variables,
 )
+from mtn_fmu.cosim.model_exchange import ModelExchangeSettings
 from mtn_fmu.cosim.native_loop import (
     CALLS,
     STOP_QUANTIZE,
@@ -156,6 +157,7 @@ def cosimulate(
     drive_scale: float = 1.0,
     loop: str = "auto",
     plant_interface: str | None = None,
+    plant_me_settings: ModelExchangeSettings | None = None,
 ) -> CosimulationResult:
     """Co-simulate the controller FMU with a plant FMU, FMI 2.0 or 3.0 each (the plant
     through co-simulation or model exchange).
@@ -202,6 +204,9 @@ def cosimulate(
         exchange (CVODE integrates it between the communication points with the input held,
         :mod:`mtn_fmu.cosim.model_exchange`; the Python loop), ``None`` co-simulation where
         the plant FMU has it, else model exchange. The result's ``plant_interface`` says which.
+    plant_me_settings : ModelExchangeSettings, optional
+        How CVODE integrates a model-exchange plant (its tolerance); refused for a plant
+        that runs through co-simulation. ``None``: the settings' defaults.
 
     Returns
     -------
@@ -228,7 +233,9 @@ def cosimulate(
     log: list[str] = []
     ctrl = load_fmu(Path(controller_fmu), "controller", log, debug_logging)
     try:
-        plant = load_fmu(Path(plant_fmu), "plant", log, debug_logging, plant_interface)
+        plant = load_fmu(
+            Path(plant_fmu), "plant", log, debug_logging, plant_interface, plant_me_settings
+        )
     except Exception:
         ctrl.instance.freeInstance()
         shutil.rmtree(ctrl.unzipped, ignore_errors=True)

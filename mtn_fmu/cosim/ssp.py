@@ -16,7 +16,8 @@ FMPy's :func:`fmpy.ssp.simulation.simulate_ssp` and libcosim (:func:`mtn_fmu.cos
 simulate_ssp_libcosim`) both step all components in parallel (Jacobi) and so add one
 sample of delay around the loop, unlike :func:`mtn_fmu.cosim.cosimulate`; FMPy does not
 apply parameter bindings: pass them as its ``parameter_set`` argument
-(:func:`fmpy_parameter_set`).
+(:func:`fmpy_parameter_set`). Both step co-simulation FMUs only: a plant with model exchange
+alone is refused (:func:`check_ssp_plant`); one with both runs through co-simulation there.
 """
 
 from __future__ import annotations
@@ -36,7 +37,27 @@ from mtn_fmu.cosim.loader import read_description
 from mtn_fmu.errors import InputError
 from mtn_fmu.parameters import ParameterValue
 
-__all__ = ["fmpy_parameter_set", "write_ssp"]
+__all__ = ["check_ssp_plant", "fmpy_parameter_set", "write_ssp"]
+
+
+def check_ssp_plant(plant_fmu: str | Path) -> None:
+    """Refuse a plant FMU the SSP masters here cannot run: FMPy's ``simulate_ssp`` and
+    libcosim step co-simulation FMUs only (FMPy: FMI 2.0 ``FMU2Slave``; libcosim: FMI 1.0
+    and 2.0 co-simulation), so a plant with model exchange alone has no SSP. A plant with
+    both interfaces goes in; the SSP masters run its co-simulation interface.
+
+    Raises
+    ------
+    InputError
+        The plant FMU has no co-simulation interface.
+    """
+    plant_fmu = Path(plant_fmu)
+    if read_description(plant_fmu).coSimulation is None:
+        raise InputError(
+            f"no SSP of {plant_fmu.name}: it has model exchange only, and the SSP masters "
+            "here (FMPy's simulate_ssp, OSP libcosim) step co-simulation FMUs only; export "
+            "the plant with a co-simulation interface too, or leave out the SSP"
+        )
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -107,6 +128,7 @@ def write_ssp(
     Connections are by variable name, ``{source: target}`` as in
     :func:`mtn_fmu.cosim.cosimulate`. ``step_size`` goes into the ``DefaultExperiment``;
     ``reference_value`` (a constant reference) closes the system (see the module notes).
+    A plant without a co-simulation interface is refused (:func:`check_ssp_plant`).
     """
     p2c = dict(plant_to_controller or {"y": "y"})
     c2p = dict(controller_to_plant or {"u": "u"})
@@ -122,6 +144,7 @@ def write_ssp(
     for f in (controller_fmu, plant_fmu):
         if not f.is_file():
             raise FileNotFoundError(f"FMU not found: {f}")
+    check_ssp_plant(plant_fmu)
     root = Element(
         _q(SSD, "SystemStructureDescription"), {"version": "1.0", "name": "MTNClosedLoop"}
     )

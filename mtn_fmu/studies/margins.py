@@ -70,6 +70,7 @@ from mtn_fmu.studies.scenario import (
     RunSettings,
     Scenario,
 )
+from mtn_fmu.studies.scenario import plant_interface as scenario_interface
 
 __all__ = [
     "GROUPS",
@@ -164,6 +165,8 @@ def _base_scenario(
     controller_parameters: Mapping[str, ParameterValue],
     plant_parameters: Mapping[str, ParameterValue],
     connections: Connections,
+    plant_interface: str | None = None,
+    me_tolerance: float | None = None,
 ) -> Scenario:
     control = connections.controller_to_plant[0][0]
     return Scenario(
@@ -176,7 +179,12 @@ def _base_scenario(
         ),
         plant=FmuSetup("plant", path=plant_fmu, parameters=tuple(plant_parameters.items())),
         reference=study.reference,
-        run=RunSettings(stop_time=study.stop_time, step_size=study.step_size),
+        run=RunSettings(
+            stop_time=study.stop_time,
+            step_size=study.step_size,
+            plant_interface=plant_interface,
+            me_tolerance=me_tolerance,
+        ),
         connections=connections,
     )
 
@@ -196,6 +204,8 @@ def run_margins(
     output_dir: str | Path | None = None,
     progress: bool = False,
     title: str = "",
+    plant_interface: str | None = None,
+    me_tolerance: float | None = None,
 ) -> MarginsResult:
     """Run the study and judge every run.
 
@@ -222,7 +232,11 @@ def run_margins(
     progress : bool
         A progress bar (``tqdm``).
     title : str
-        The heading of ``margins.md``.
+        The heading of ``margins.md`` (a model-exchange plant's interface appended).
+    plant_interface, me_tolerance : optional
+        How the plant runs (``"cs"``, ``"me"``; default co-simulation where the plant FMU
+        has it) and CVODE's relative tolerance for a model-exchange plant, as a scenario's
+        ``[run]`` table takes them.
 
     Raises
     ------
@@ -253,9 +267,14 @@ def run_margins(
             dict(controller_parameters or {}),
             plant_parameters,
             connections,
+            plant_interface,
+            me_tolerance,
         )
         for s in spec.scenarios
     }
+    ran = scenario_interface(next(iter(bases.values())), plant_fmu)
+    if ran.startswith("model"):
+        title = f"{title} (the plant through {ran})"
     tasks = []
     index = 0
     for case in cases:

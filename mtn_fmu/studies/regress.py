@@ -63,6 +63,7 @@ from numpy.typing import NDArray
 
 from mtn_fmu.cosim import CosimulationError
 from mtn_fmu.cosim.labels import signal_units
+from mtn_fmu.cosim.loader import describe_interface
 from mtn_fmu.errors import InputError
 from mtn_fmu.outputs import (
     OutputError,
@@ -141,6 +142,8 @@ class ScenarioOutcome:
     crashed: bool = False
     cause: str = ""
     trace: tuple[str, ...] = ()
+    #: how the plant ran (``describe_interface``); empty where it did not run
+    plant_interface: str = ""
 
     def __post_init__(self) -> None:
         if self.status not in (PASSED, FAILED, ERROR, SKIPPED):
@@ -208,7 +211,8 @@ class RegressionReport:
             row = [f"`{o.name}`", result, f"{o.duration:.2f}", *cells]
             lines.append("| " + " | ".join(markdown_cell(c) for c in row) + " |")
         for o in self.outcomes:
-            lines += ["", f"## `{o.name}`: {o.status}", "", f"File: `{o.path}`", ""]
+            ran = f"; plant through {o.plant_interface}" if o.plant_interface else ""
+            lines += ["", f"## `{o.name}`: {o.status}", "", f"File: `{o.path}`{ran}", ""]
             lines += [f"- {line}" for line in o.details()]
             if o.status == FAILED and o.log:
                 lines += ["", "FMU log (last lines):", "", "```"]
@@ -526,6 +530,7 @@ def _run_checks(
         artifacts=artifacts,
         log=result.log,
         golden_updated=updated,
+        plant_interface=describe_interface(result.plant_interface, scenario.run.me_settings),
     )
 
 

@@ -56,6 +56,7 @@ from mtn_fmu.studies.scenario import (
     Scenario,
     ScenarioError,
     SweepParameter,
+    plant_interface,
     resolve_fmus,
 )
 
@@ -89,6 +90,8 @@ class SweepResult:
     wall_time: float
     rows: tuple[dict[str, Any], ...]
     columns: tuple[str, ...]
+    #: how the plant ran (``describe_interface``)
+    plant_interface: str = "co-simulation"
 
     @property
     def complete(self) -> bool:
@@ -334,7 +337,10 @@ def _worst(rows: Sequence[Mapping[str, Any]], count: int) -> list[Mapping[str, A
 
 
 def _summary(
-    scenario: Scenario, result: SweepResult, names: Sequence[str], plots: Sequence[Path]
+    scenario: Scenario,
+    result: SweepResult,
+    names: Sequence[str],
+    plots: Sequence[Path],
 ) -> str:
     rows = result.rows
     ok = [r for r in rows if r["status"] == OK]
@@ -344,7 +350,8 @@ def _summary(
         result.headline(),
         "",
         f"Scenario: `{scenario.path}`; {scenario.sweep.kind if scenario.sweep else ''} over "
-        + ", ".join(f"`{n}`" for n in names),
+        + ", ".join(f"`{n}`" for n in names)
+        + f"; the plant through {result.plant_interface}",
         "",
         "| metric | min | median | 95 % | max |",
         "|---|---|---|---|---|",
@@ -519,6 +526,7 @@ def run_sweep(
     out = Path(output_dir or Path("out/sweep") / scenario.name)
     out.mkdir(parents=True, exist_ok=True)
     controller, plant = resolve_fmus(scenario, FmuBuilder(out / "fmus"))
+    interface = plant_interface(scenario, plant)  # the interface the plant lacks: refused now
     nominal = nominal_values(scenario, controller, plant)
     runs = expand_runs(scenario, nominal)
     names = list(dict.fromkeys(n for r in runs for n, _ in r.values))
@@ -576,7 +584,9 @@ def run_sweep(
                 wall_time=wall,
                 rows=tuple(rows),
                 columns=columns,
+                plant_interface=interface,
             )
             figures = _plots(out, scenario, rows, names) if plots else []
-            (out / "summary.md").write_text(_summary(scenario, result, names, figures), "utf-8")
+            summary = _summary(scenario, result, names, figures)
+            (out / "summary.md").write_text(summary, "utf-8")
     return result

@@ -36,6 +36,7 @@ from mtn_fmu.studies.scenario.records import (
 )
 from mtn_fmu.studies.scenario.runner import (
     FmuBuilder,
+    plant_interface,
     read_signal_csv,
     resolve_fmus,
     run_scenario,
@@ -65,6 +66,7 @@ __all__ = [
     "Threshold",
     "load_scenario",
     "parse_scenario",
+    "plant_interface",
     "read_signal_csv",
     "resolve_fmus",
     "run_scenario",

@@ -229,7 +229,11 @@ def parse_scenario(data: Mapping[str, Any], name: str, path: Path | None = None)
         controller=_fmu(top, "controller"),
         plant=_fmu(top, "plant"),
         reference=_reference(top.table("reference", None)),
-        run=_run(top.table("run", ("stop_time", "step_size", "start_time"))),
+        run=_run(
+            top.table(
+                "run", ("stop_time", "step_size", "start_time", "plant_interface", "me_tolerance")
+            )
+        ),
         connections=_connections(
             top.table(
                 "connections", ("plant_to_controller", "controller_to_plant", "reference_input")
@@ -329,6 +333,8 @@ def _run(t: _Table) -> RunSettings:
         stop_time=t.require("stop_time"),
         step_size=t.get("step_size", 1e-4),
         start_time=t.get("start_time", 0.0),
+        plant_interface=t.get("plant_interface"),
+        me_tolerance=t.get("me_tolerance"),
     )
 
 

@@ -15,7 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mtn_fmu.errors import InputError
+from mtn_fmu.cosim.loader import INTERFACES
+from mtn_fmu.cosim.model_exchange import ModelExchangeSettings
+from mtn_fmu.errors import InputError, did_you_mean
 from mtn_fmu.parameters import ControllerStructure, ParameterValue
 from mtn_fmu.reference import SineReference, StepReference, TableReference
 from mtn_fmu.validation import is_number, require, require_integer, require_number
@@ -229,13 +231,37 @@ class Connections:
 
 @dataclass(frozen=True)
 class RunSettings:
-    """The time grid: ``[start_time, stop_time]`` in communication steps ``step_size``."""
+    """The time grid: ``[start_time, stop_time]`` in communication steps ``step_size``; how
+    the plant runs: ``plant_interface`` (``"cs"``, ``"me"``; ``None``: co-simulation where
+    the plant FMU has it, else model exchange) and ``me_tolerance``, CVODE's relative
+    tolerance for a model-exchange plant (``None``: ``RELATIVE_TOLERANCE``)."""
 
     stop_time: float
     step_size: float = 1e-4
     start_time: float = 0.0
+    plant_interface: str | None = None
+    me_tolerance: float | None = None
 
     def __post_init__(self) -> None:
+        iface = self.plant_interface
+        if iface is not None:
+            hint = did_you_mean(iface, INTERFACES) if isinstance(iface, str) else ""
+            _check(
+                iface in INTERFACES,
+                "run.plant_interface",
+                f"must be one of {', '.join(map(repr, INTERFACES))}{hint}",
+                iface,
+            )
+        if self.me_tolerance is not None:
+            _check(
+                iface != "cs",
+                "run.me_tolerance",
+                "applies to a model-exchange plant, and plant_interface is 'cs'",
+                self.me_tolerance,
+            )
+            tol = _finite("run.me_tolerance", self.me_tolerance, 0.0, True)
+            _check(tol < 1e-2, "run.me_tolerance", "must be below 1e-2", tol)
+            object.__setattr__(self, "me_tolerance", tol)
         start = _finite("run.start_time", self.start_time)
         object.__setattr__(self, "start_time", start)
         object.__setattr__(self, "step_size", _finite("run.step_size", self.step_size, 0.0, True))
@@ -257,6 +283,13 @@ class RunSettings:
     def times(self) -> NDArray[np.float64]:
         """The communication points, exactly as the runner computes them."""
         return self.start_time + self.step_size * np.arange(self.steps + 1)
+
+    @property
+    def me_settings(self) -> ModelExchangeSettings | None:
+        """The settings of a model-exchange plant: ``None`` without ``me_tolerance``."""
+        if self.me_tolerance is None:
+            return None
+        return ModelExchangeSettings(relative_tolerance=self.me_tolerance)
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from scipy.ndimage import uniform_filter1d
 from controller_fmu.build import build_controller_fmu
 from mtn_fmu.build import build_plant_fmu
 from mtn_fmu.cosim import cosimulate
+from mtn_fmu.cosim.loader import describe_interface, interface_of
 from mtn_fmu.errors import InputError
 from mtn_fmu.metrics import tracking_metrics
 from mtn_fmu.outputs import INPUT_FILE_LIMIT, OutputError, atomic_write, read_input_file
@@ -32,10 +33,12 @@ from mtn_fmu.studies.scenario.records import (
     ControllerBuild,
     FmuSetup,
     Scenario,
+    ScenarioError,
 )
 
 __all__ = [
     "FmuBuilder",
+    "plant_interface",
     "read_signal_csv",
     "resolve_fmus",
     "run_scenario",
@@ -75,6 +78,29 @@ def resolve_fmus(scenario: Scenario, builder: FmuBuilder) -> tuple[Path, Path]:
     return builder.path(scenario.controller), builder.path(scenario.plant)
 
 
+def plant_interface(scenario: Scenario, plant_fmu: str | Path) -> str:
+    """How the scenario's plant runs, as reports say it (``describe_interface``): through
+    ``run.plant_interface``, or co-simulation where the plant FMU has it, else model exchange.
+
+    Raises
+    ------
+    mtn_fmu.cosim.FmuLoadError
+        The plant FMU is unreadable or lacks the interface asked for.
+    ScenarioError
+        ``run.me_tolerance`` for a plant that runs through co-simulation.
+    """
+    run = scenario.run
+    chosen = interface_of(plant_fmu, run.plant_interface)
+    if run.me_tolerance is not None and chosen != "me":
+        raise ScenarioError(
+            "run.me_tolerance",
+            f"applies to a model-exchange plant; {Path(plant_fmu).name} runs through "
+            "co-simulation (set plant_interface = 'me' to integrate it here)",
+            scenario.path,
+        )
+    return describe_interface(chosen, run.me_settings)
+
+
 def run_scenario(scenario: Scenario, controller_fmu: str | Path, plant_fmu: str | Path):
     """Co-simulate the scenario with :func:`mtn_fmu.cosim.cosimulate`.
 
@@ -106,6 +132,8 @@ def run_scenario(scenario: Scenario, controller_fmu: str | Path, plant_fmu: str 
         measurement_noise=scenario.noise.samples(run.steps + 1),
         measurement_delay=scenario.measurement.delay,
         quantization=scenario.measurement.quantization,
+        plant_interface=run.plant_interface,
+        plant_me_settings=run.me_settings,
     )
 
 
