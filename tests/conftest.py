@@ -48,6 +48,7 @@ LAYER_OF_MODULE = {
     "test_cli": "cosim",
     "test_cli_answers": "cosim",
     "test_libcosim": "cosim",
+    "test_me_tools": "cosim",
     "test_native_loop": "cosim",
     "test_toolchains": "cosim",
     "test_examples": "studies",

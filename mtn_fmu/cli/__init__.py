@@ -29,7 +29,6 @@ from pathlib import Path
 
 from controller_fmu.native.toolchain import add_platforms_option
 from mtn_fmu import __version__
-from mtn_fmu.cosim.model_exchange import RELATIVE_TOLERANCE
 from mtn_fmu.cli.commands import (
     EXIT_FAILED,
     EXIT_USAGE,
@@ -42,6 +41,7 @@ from mtn_fmu.cli.commands import (
     cmd_tune,
     cmd_validate,
 )
+from mtn_fmu.cosim.model_exchange import RELATIVE_TOLERANCE
 from mtn_fmu.errors import InputError, MTNError
 from mtn_fmu.parameters import ControllerStructure
 

@@ -286,6 +286,7 @@ def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
     record = [
         "[tune]",
         f"plant = {toml_value(req.plant_fmu.name)}",
+        f"plant_interface = {toml_value(interface_of(req.plant_fmu, req.plant_interface))}",
         f"connections = {toml_value([f'{req.output} -> y', f'u -> {req.input}'])}",
         f"u_limits = {toml_value([req.u_min, req.u_max])}",
         f"passed = {toml_value(result.passed)}",

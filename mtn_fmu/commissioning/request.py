@@ -124,7 +124,8 @@ class TuneRequest:
             try:
                 ModelExchangeSettings(relative_tolerance=self.me_tolerance)
             except InputError as exc:
-                raise TuneInputError(str(exc).replace("relative_tolerance", "me_tolerance"))
+                message = str(exc).replace("relative_tolerance", "me_tolerance")
+                raise TuneInputError(message) from exc
         require(
             bool(self.output) and bool(self.input),
             "the connections",

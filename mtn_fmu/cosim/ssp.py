@@ -59,6 +59,7 @@ def check_ssp_plant(plant_fmu: str | Path) -> None:
             "the plant with a co-simulation interface too, or leave out the SSP"
         )
 
+
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
