@@ -369,7 +369,7 @@ def tuned(plants, tmp_path_factory):
     return tune(request("both")), tune(request("me"))
 
 
-@pytest.mark.slow  # the ME tune, about 45 s
+@pytest.mark.slow  # the CS and the ME tune: about 60 s
 def test_tune_commissions_an_me_only_plant_as_its_cs_twin(tuned):
     cs, me = tuned
     assert cs.passed and me.passed
@@ -383,7 +383,7 @@ def test_tune_commissions_an_me_only_plant_as_its_cs_twin(tuned):
     assert "plant: StopMass.fmu through co-simulation" in cs.report()
 
 
-@pytest.mark.slow  # tune through ME of the FMI 3.0 plant, about 45 s
+@pytest.mark.slow  # tune through ME of the FMI 3.0 plant: about 30 s
 def test_tune_cli_takes_the_me_interface_of_an_fmi3_plant(plants, tmp_path, capsys):
     from mtn_fmu.parameter_file import read_parameter_file
 
@@ -402,7 +402,7 @@ def test_tune_cli_takes_the_me_interface_of_an_fmi3_plant(plants, tmp_path, caps
     assert read_parameter_file(output).record["plant_interface"] == "me"
 
 
-@pytest.mark.slow  # two quick margins studies, the ME one about 60 s
+@pytest.mark.slow  # two quick margins studies: about 130 s on 2 shared cores
 def test_margins_of_a_tuned_me_only_plant_match_its_cs_twin(tuned, plants, tmp_path, capsys):
     from mtn_fmu.commissioning import write_tuned_parameters
 
