@@ -180,6 +180,28 @@ def test_a_tolerance_that_would_change_nothing_is_refused(native_fmus, plants, t
         )
 
 
+def test_tune_and_margins_refuse_the_tolerance_and_interface_alike(native_fmus, plants, capsys):
+    from mtn_fmu.commissioning import TuneInputError, TuneRequest
+
+    both = plants[(2, "both")]
+    code = main([
+        "tune", "--plant", str(both), "--feedback", "x->y", "--u-min", "-1", "--u-max", "1",
+        "--me-tolerance", "1e-8", "--output", "unused.toml",
+    ])  # fmt: skip
+    assert code == 2
+    assert "--me-tolerance is for a model-exchange plant" in capsys.readouterr().err
+    code = main([
+        "margins", "--controller", str(native_fmus[("MTNController", 2)]), "--plant",
+        str(plants[(2, "me")]), "--plant-interface", "cs", "--quick", "--no-progress",
+    ])  # fmt: skip
+    assert code == 2
+    assert "StopMassME.fmu has no co-simulation interface" in capsys.readouterr().err
+    with pytest.raises(TuneInputError, match=r"plant_interface must be one of cs, me \(did you"):
+        TuneRequest(both, plant_interface="mee")
+    with pytest.raises(TuneInputError, match="me_tolerance must be below 1e-2"):
+        TuneRequest(both, me_tolerance=0.1)
+
+
 def test_an_ssp_of_an_me_only_plant_is_refused_before_the_run(
     native_fmus, plants, tmp_path, capsys
 ):

@@ -651,6 +651,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     (drive, plant_input), *more_drive = _parse_connections(args.drive, {"u": "u"}).items()
     if more or more_drive or feedback != "y" or drive != "u":
         raise UsageError("tune connects one plant output to y and u to one plant input")
+    _me_settings(args, Path(args.plant))
     try:
         request = TuneRequest(
             Path(args.plant),

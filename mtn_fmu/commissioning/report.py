@@ -29,7 +29,7 @@ from mtn_fmu.commissioning.request import (
     TuneRequest,
 )
 from mtn_fmu.cosim.labels import declared_units
-from mtn_fmu.cosim.loader import describe_interface, interface_of
+from mtn_fmu.cosim.loader import FmuLoadError, describe_interface, interface_of
 from mtn_fmu.parameter_file import toml_value, write_parameter_file
 from mtn_fmu.plotting import axis_label, case_colours, save, subplots
 
@@ -131,10 +131,7 @@ class TuneResult:
         f, d = self.findings, self.design
         poles = ", ".join(_complex(p) for p in f.poles)
         restore = "FMU state get/set" if f.restore == "state" else "a fresh instance"
-        ran = describe_interface(
-            interface_of(self.request.plant_fmu, self.request.plant_interface),
-            self.request.me_settings,
-        )
+        ran = describe_interface(_interface(self.request), self.request.me_settings)
         lines = [
             f"plant: {self.request.plant_fmu.name} through {ran} ({f.runs} experiments, "
             f"each from the initial state by {restore})",
@@ -272,6 +269,15 @@ def _complex(p: complex) -> str:
     return f"{p.real:.4g}{p.imag:+.4g}j"
 
 
+def _interface(request: TuneRequest) -> str:
+    """The interface the plant ran through (``"cs"``, ``"me"``), as the tuner chose it; what
+    was asked for (or ``"unknown"``) if the FMU is no longer readable."""
+    try:
+        return interface_of(request.plant_fmu, request.plant_interface)
+    except FmuLoadError:
+        return request.plant_interface or "unknown"
+
+
 def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
     """Write the design as a parameters file (:mod:`mtn_fmu.parameter_file`): a
     ``[structure]`` table, ``[parameters]`` (every controller parameter by FMU variable
@@ -286,7 +292,7 @@ def write_tuned_parameters(result: TuneResult, path: str | Path) -> Path:
     record = [
         "[tune]",
         f"plant = {toml_value(req.plant_fmu.name)}",
-        f"plant_interface = {toml_value(interface_of(req.plant_fmu, req.plant_interface))}",
+        f"plant_interface = {toml_value(_interface(req))}",
         f"connections = {toml_value([f'{req.output} -> y', f'u -> {req.input}'])}",
         f"u_limits = {toml_value([req.u_min, req.u_max])}",
         f"passed = {toml_value(result.passed)}",
