@@ -11,7 +11,8 @@ from pathlib import Path
 from xml.etree import ElementTree
 
 from controller_fmu.export import read_build_options
-from mtn_fmu.cosim.loader import read_description
+from mtn_fmu.cosim.loader import interface_of, read_description
+from mtn_fmu.cosim.model_exchange import ModelExchangeSettings
 from mtn_fmu.errors import InputError
 from mtn_fmu.parameter_file import check_parameter_types, read_parameter_file
 from mtn_fmu.parameters import ControllerStructure
@@ -25,6 +26,7 @@ __all__ = [
     "UsageError",
     "default_fmu",
     "fmu_structure",
+    "me_settings_of",
     "parameters_file",
     "parse_assignments",
     "parse_connections",
@@ -163,3 +165,20 @@ def fmu_structure(path: Path):
         centres=int(options.get("centres", 3)),
         hidden=int(options.get("hidden", 20)),
     )
+
+
+def me_settings_of(args: argparse.Namespace, plant: Path) -> ModelExchangeSettings | None:
+    """The model-exchange settings ``--me-tolerance`` gives (``None`` without it), refused
+    for a plant that runs through co-simulation (it would change nothing)."""
+    if args.me_tolerance is None:
+        return None
+    try:
+        settings = ModelExchangeSettings(relative_tolerance=args.me_tolerance)
+    except InputError as exc:
+        raise UsageError(str(exc).replace("relative_tolerance", "--me-tolerance")) from exc
+    if plant.is_file() and interface_of(plant, args.plant_interface) != "me":
+        raise UsageError(
+            f"--me-tolerance is for a model-exchange plant; {plant.name} runs through "
+            "co-simulation (add --plant-interface me to integrate it here)"
+        )
+    return settings

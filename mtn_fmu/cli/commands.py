@@ -28,6 +28,7 @@ from mtn_fmu.cli.arguments import (
     EXIT_USAGE,
     UsageError,
     fmu_structure,
+    me_settings_of,
     parse_assignments,
     parse_connections,
     structure_given,
@@ -178,7 +179,8 @@ def cmd_regress(args: argparse.Namespace) -> int:
     )
     for o in report.outcomes:
         stream = sys.stdout if o.status == "passed" else sys.stderr
-        print(f"{o.status.upper():6s} {o.name} ({o.duration:.1f} s)", file=stream)
+        ran = "; plant through model exchange" if o.plant_interface.startswith("model") else ""
+        print(f"{o.status.upper():6s} {o.name} ({o.duration:.1f} s{ran})", file=stream)
         if o.status != "passed":
             for line in o.details():
                 print(f"       {line}", file=stream)
@@ -230,6 +232,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     except KeyboardInterrupt as exc:  # SIGINT, SIGTERM: one line, what was kept, exit 130/143
         return _interrupted("sweep", exc)
     print(result.headline())
+    print(f"plant: through {result.plant_interface}")
     print(f"table: {result.table_path}; summary: {result.output_dir / 'summary.md'}")
     if result.failed or result.violated:
         return EXIT_FAILED
@@ -300,6 +303,7 @@ def _margins_tuned(args: argparse.Namespace) -> int:
         constants = {n: constants[n] for n in args.vary}
     values = dict(study.controller_parameters)
     values.update(parse_assignments(args.set_controller))
+    me_settings_of(args, plant)
     with tempfile.TemporaryDirectory(prefix="mtn-fmu-margins-") as tmp:
         controller = Path(args.controller) if args.controller else None
         if controller is None:
@@ -335,6 +339,8 @@ def _margins_tuned(args: argparse.Namespace) -> int:
             run_timeout=args.run_timeout,
             overwrite=args.overwrite,
             note=_margins_note,
+            plant_interface=args.plant_interface,
+            me_tolerance=args.me_tolerance,
         )
     return _margins_report(result, args.output_dir)
 
@@ -390,6 +396,7 @@ def _cmd_margins(args: argparse.Namespace) -> int:
         for path in (controller, plant):
             if not path.is_file():
                 raise UsageError(f"FMU not found: {path}")
+        me_settings_of(args, plant)
         structure = fmu_structure(controller)
         values = _controller_values(args, structure)
         connections = Connections(
@@ -411,6 +418,8 @@ def _cmd_margins(args: argparse.Namespace) -> int:
             run_timeout=args.run_timeout,
             overwrite=args.overwrite,
             note=_margins_note,
+            plant_interface=args.plant_interface,
+            me_tolerance=args.me_tolerance,
         )
     return _margins_report(result, args.output_dir)
 
@@ -434,6 +443,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     (drive, plant_input), *more_drive = parse_connections(args.drive, {"u": "u"}).items()
     if more or more_drive or feedback != "y" or drive != "u":
         raise UsageError("tune connects one plant output to y and u to one plant input")
+    me_settings_of(args, Path(args.plant))
     try:
         request = TuneRequest(
             Path(args.plant),
@@ -449,6 +459,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
             y_min=args.y_min,
             y_max=args.y_max,
             max_time=args.max_time,
+            plant_interface=args.plant_interface,
+            me_tolerance=args.me_tolerance,
         )
     except TuneInputError as exc:
         raise UsageError(_tune_flags(str(exc))) from exc

@@ -14,6 +14,7 @@ from mtn_fmu.cli.arguments import (
     UsageError,
     default_fmu,
     fmu_structure,
+    me_settings_of,
     parameters_file,
     parse_assignments,
     parse_connections,
@@ -26,8 +27,9 @@ from mtn_fmu.cosim.checks import hydraulic_design_warning
 from mtn_fmu.cosim.guard import Interrupted, RunGuard, RunRecord, signal_name
 from mtn_fmu.cosim.isolation import IsolatedRunError, kept_csv, run_isolated, write_result_csv
 from mtn_fmu.cosim.labels import control_limits, run_title, signal_units
+from mtn_fmu.cosim.loader import describe_interface
 from mtn_fmu.cosim.native_loop import LoopUnavailableError
-from mtn_fmu.cosim.ssp import write_ssp
+from mtn_fmu.cosim.ssp import check_ssp_plant, write_ssp
 from mtn_fmu.outputs import check_writable_file, save_figure
 from mtn_fmu.reference import Reference, SineReference, StepReference, TableReference
 
@@ -57,6 +59,9 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     for path in (args.csv, args.plot, args.ssp):
         if path:
             check_writable_file(path)  # before the run: exit 2, nothing simulated
+    me_settings = me_settings_of(args, plant)
+    if args.ssp and plant.is_file():  # refused before the run, not after it
+        check_ssp_plant(plant)
     # said once the FMUs took the input: after the run, or with its failure
     warning = hydraulic_design_warning(controller, plant, ctrl_params)
 
@@ -78,6 +83,7 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             debug_logging=args.debug_logging,
             loop=args.loop,
             plant_interface=args.plant_interface,
+            plant_me_settings=me_settings,
         )
 
     def abandoned(reason: str, signum: int, record: RunRecord | None) -> None:
@@ -121,22 +127,24 @@ def cmd_cosim(args: argparse.Namespace) -> int:
         say_warning()
         try:
             return _cosim_outputs(
-                args, result, reference, controller, plant, p2c, c2p, ctrl_params, plant_params
-            )
+                args, result, reference, controller, plant, p2c, c2p, ctrl_params, plant_params,
+                me_settings,
+            )  # fmt: skip
         except Interrupted as exc:
             print(f"mtn-fmu cosim: interrupted ({exc}) while writing the outputs", file=sys.stderr)
             return exc.exit_code
 
 
 def _cosim_outputs(
-    args, result, reference, controller, plant, p2c, c2p, ctrl_params, plant_params
+    args, result, reference, controller, plant, p2c, c2p, ctrl_params, plant_params, me_settings
 ) -> int:
     """Print the metrics of a finished ``cosim`` and write its CSV, plot and SSP."""
     m = result.metrics()
     mape = "undefined (the reference is zero somewhere)" if m.mape != m.mape else f"{m.mape:.4f} %"
     print(f"RMSE {m.rmse:.5f}  MAE {m.mae:.5f}  MAPE {mape}")
     print(f"controller: {controller}")
-    print(f"plant: {plant}")
+    ran = describe_interface(result.plant_interface, me_settings)
+    print(f"plant: {plant}" + (f", through {ran}" if result.plant_interface == "me" else ""))
     print(f"loop: {result.loop} ({_LOOP_WHERE[result.loop]})")
     if args.csv:
         print(f"result: {write_result_csv(args.csv, result.data)}")
@@ -163,7 +171,8 @@ def _cosim_outputs(
             step_size=result.step_size,
             reference_value=args.step_value if constant else None,
         )
-        print(f"ssp: {path}")
+        there = " (its masters run the plant through co-simulation)"
+        print(f"ssp: {path}" + (there if result.plant_interface == "me" else ""))
     return EXIT_OK
 
 

@@ -78,6 +78,7 @@ from mtn_fmu.studies.scenario import (
     Scenario,
     ScenarioError,
     SweepParameter,
+    plant_interface,
     resolve_fmus,
 )
 
@@ -113,6 +114,8 @@ class SweepResult:
     columns: tuple[str, ...]
     crashed: int = 0  #: of ``failed``: the worker died (a signal)
     timed_out: int = 0  #: of ``failed``: no result within the run timeout
+    #: how the plant ran (``describe_interface``)
+    plant_interface: str = "co-simulation"
 
     @property
     def complete(self) -> bool:
@@ -326,7 +329,10 @@ def _worst(rows: Sequence[Mapping[str, Any]], count: int) -> list[Mapping[str, A
 
 
 def _summary(
-    scenario: Scenario, result: SweepResult, names: Sequence[str], plots: Sequence[Path]
+    scenario: Scenario,
+    result: SweepResult,
+    names: Sequence[str],
+    plots: Sequence[Path],
 ) -> str:
     rows = result.rows
     ok = [r for r in rows if r["status"] == OK]
@@ -336,7 +342,8 @@ def _summary(
         result.headline(),
         "",
         f"Scenario: `{scenario.path}`; {scenario.sweep.kind if scenario.sweep else ''} over "
-        + ", ".join(f"`{n}`" for n in names),
+        + ", ".join(f"`{n}`" for n in names)
+        + f"; the plant through {result.plant_interface}",
         "",
         "| metric | min | median | 95 % | max |",
         "|---|---|---|---|---|",
@@ -583,6 +590,7 @@ def _locked_sweep(
 ) -> SweepResult:
     assert scenario.sweep is not None
     controller, plant = resolve_fmus(scenario, FmuBuilder(out / "fmus"))
+    interface = plant_interface(scenario, plant)  # the interface the plant lacks: refused now
     nominal = nominal_values(scenario, controller, plant)
     runs = expand_runs(scenario, nominal)
     names = list(dict.fromkeys(n for r in runs for n, _ in r.values))
@@ -649,6 +657,7 @@ def _locked_sweep(
                 columns=columns,
                 crashed=sum(r["status"] == CRASHED for r in rows),
                 timed_out=sum(r["status"] == TIMEOUT for r in rows),
+                plant_interface=interface,
             )
             figures = _write_plots(out, scenario, rows, names) if plots else []
             atomic_write_text(out / "summary.md", _summary(scenario, result, names, figures))
