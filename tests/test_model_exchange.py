@@ -193,22 +193,13 @@ def test_an_me_only_plant_closes_the_loop_like_the_cs_twin(native_fmus, me_only_
 
 @pytest.mark.cosim
 def test_the_interface_asked_for_must_exist(native_fmus, me_only_plant):
+    # (loop="native" with an ME plant: tests/test_native_me.py)
     from mtn_fmu.cosim import FmuLoadError
-    from mtn_fmu.cosim.native_loop import LoopUnavailableError
 
     controller = native_fmus[("MTNController", 2)]
-    me_only, both = me_only_plant
+    me_only, _ = me_only_plant
     with pytest.raises(FmuLoadError, match="no co-simulation interface"):
         _closed_loop(controller, me_only, "cs")
-    with pytest.raises(LoopUnavailableError, match="model exchange"):
-        from mtn_fmu import StepReference
-        from mtn_fmu.cosim import cosimulate
-
-        cosimulate(
-            controller, both, StepReference(0.05), 0.01, H,
-            plant_to_controller={"x": "y"}, controller_to_plant={"u": "u"},
-            controller_parameters={"sample_time": H}, loop="native", plant_interface="me",
-        )  # fmt: skip
 
 
 @pytest.mark.cosim

@@ -354,10 +354,16 @@ class NativeLoop:
             ctrl_rows,
         ]
         t, r, feed_a, drive_a, noise_a = self._keep[:5]
+        self.model_exchange = _model_exchange_plant(plant)
+        plant_args = (
+            _fmu(plant, versions[1])
+            if self.model_exchange is None  # an ME plant: CVODE in C, an FMI 2.0 CS plant here
+            else _Fmu(2, self.model_exchange.handle, *self.model_exchange.functions())
+        )
         direct = drive[0] if len(drive) == 1 and len(pi_buf) == 1 and drive_scale == 1.0 else -1
         self.args = _Loop(
             _fmu(controller, versions[0]),
-            _fmu(plant, versions[1]),
+            plant_args,
             steps,
             step_size,
             _address(t),
@@ -397,3 +403,13 @@ class NativeLoop:
             if kind != DONE:
                 return StopReason(kind, stop.point, stop.call, stop.status, stop.value)
         return None
+
+
+def _model_exchange_plant(plant: Any) -> Any:
+    """The C plant (:class:`mtn_fmu.cosim.native_me.NativeModelExchangePlant`) of a Model
+    Exchange plant (a ``ModelExchangeSlave``), else ``None``."""
+    if not getattr(plant, "model_exchange", False):
+        return None
+    from mtn_fmu.cosim.native_me import NativeModelExchangePlant
+
+    return NativeModelExchangePlant(plant)

@@ -45,6 +45,7 @@ from mtn_fmu.cosim.native_loop import (
     NativeLoop,
     unavailable_reason,
 )
+from mtn_fmu.cosim.native_me import unavailable_reason as me_unavailable_reason
 from mtn_fmu.errors import InputError, RunError
 from mtn_fmu.parameters import ParameterValue
 from mtn_fmu.reference import Reference
@@ -200,7 +201,8 @@ def cosimulate(
     plant_interface : {None, "cs", "me"}
         How the plant runs: ``"cs"`` co-simulation (it integrates itself), ``"me"`` model
         exchange (CVODE integrates it between the communication points with the input held,
-        :mod:`mtn_fmu.cosim.model_exchange`; the Python loop), ``None`` co-simulation where
+        :mod:`mtn_fmu.cosim.model_exchange`; in the native loop CVODE in C where SUNDIALS is
+        installed, :mod:`mtn_fmu.cosim.native_me`), ``None`` co-simulation where
         the plant FMU has it, else model exchange. The result's ``plant_interface`` says which.
 
     Returns
@@ -338,13 +340,14 @@ def _choose_loop(loop: str, ctrl: LoadedFmu, plant: LoadedFmu) -> bool:
     """Whether the loop runs natively (``loop`` is one of :data:`LOOPS`)."""
     if loop == "python":
         return False
-    exchange = [f.path.name for f in (ctrl, plant) if f.interface == "me"]
-    if exchange:  # the C loop steps co-simulation FMUs only; CVODE runs in Python here
+    exchange = None  # the C loop steps an ME plant with CVODE in C (native_me), where it can
+    if ctrl.interface == "me":
+        exchange = f"the controller {ctrl.path.name} runs through model exchange"
+    elif plant.interface == "me":
+        exchange = me_unavailable_reason()
+    if exchange is not None:
         if loop == "native":
-            raise LoopUnavailableError(
-                f"loop='native' steps co-simulation FMUs only; {', '.join(exchange)} "
-                "run(s) through model exchange (use loop='python' or 'auto')"
-            )
+            raise LoopUnavailableError(f"loop='native': {exchange} (use loop='python' or 'auto')")
         return False
     python = [f.path.name for f in (ctrl, plant) if f.python]
     if python:
