@@ -125,6 +125,16 @@ TOLERANCES: dict[str, Tolerance] = {
         "the other recorded signals of a native closed loop against the pure-Python loop, "
         "relative to their peaks",
     ),
+    "closed_loop_me": Tolerance(
+        1e-9,
+        0.0,
+        "a closed loop with a Model Exchange plant (StopMass: impacts on a hard stop, stiff "
+        "with tau = 1e-6) in the native loop (CVODE in C, Debian's SUNDIALS 6.4.1) against "
+        "the Python loop (FMPy's CVODE, SUNDIALS 7), each signal relative to its peak: the "
+        "same BDF steps, restarts and events; measured 0 (the same bits), the limit leaves "
+        "room for another SUNDIALS release and stays far below the ME-against-CS difference "
+        "of the model (8e-8)",
+    ),
     "servo_plant_y": Tolerance(
         1e-9,
         1.2e-12,

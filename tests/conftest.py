@@ -49,6 +49,7 @@ LAYER_OF_MODULE = {
     "test_cli_answers": "cosim",
     "test_libcosim": "cosim",
     "test_native_loop": "cosim",
+    "test_native_me": "cosim",
     "test_toolchains": "cosim",
     "test_examples": "studies",
     "test_margins": "studies",

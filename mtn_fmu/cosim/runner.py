@@ -660,7 +660,10 @@ def _native_loop(run: _LoopRun) -> int:
     role, fmi2, fmi3 = CALLS[stop.call]
     fmu = plant_fmu if role == "plant" else ctrl_fmu
     status = _TERMINATE if stop.kind == STOP_TERMINATE else stop.status
-    raise _refused(status, role, fmi2 if fmu.version == 2 else fmi3, stop.point)
+    name = fmi2 if fmu.version == 2 else fmi3
+    if fmu.interface == "me" and name.endswith("DoStep"):  # CVODE in C: why it failed
+        name = _function_name(fmu, "doStep")
+    raise _refused(status, role, name, stop.point)
 
 
 def _rows(
