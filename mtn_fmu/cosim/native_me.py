@@ -208,6 +208,7 @@ _FUNCTIONS = (
 )
 
 _INT = ctypes.c_int
+_LONG_P = ctypes.POINTER(ctypes.c_long)
 _LOCK = threading.Lock()
 _LIBRARY: list[ctypes.CDLL] = []
 _FAILURE: list[str] = []
@@ -251,6 +252,8 @@ def load_library() -> ctypes.CDLL:
             ctypes.c_double,
             ctypes.c_int,
         ]
+        lib.mtn_me_counts.restype = None
+        lib.mtn_me_counts.argtypes = [ctypes.c_void_p, _LONG_P, _LONG_P]
         lib.mtn_me_free.restype = None
         lib.mtn_me_free.argtypes = [ctypes.c_void_p]
         _LIBRARY.append(lib)
@@ -347,6 +350,12 @@ class NativeModelExchangePlant:
         times = np.empty(n)
         self.lib.mtn_me_events(self.handle, times.ctypes.data, n)
         return times.tolist()
+
+    def counts(self) -> tuple[int, int]:
+        """CVODE's steps and right-hand-side evaluations so far."""
+        steps, rhs = ctypes.c_long(), ctypes.c_long()
+        self.lib.mtn_me_counts(self.handle, ctypes.byref(steps), ctypes.byref(rhs))
+        return steps.value, rhs.value
 
     def sync(self) -> None:
         """Tell the Python stepper what the C plant did so far (time, events and their

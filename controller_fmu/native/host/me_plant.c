@@ -48,6 +48,10 @@ struct mtn_me_plant {
     double *event_times;
     size_t event_cap;
     int failed;         /* an FMI call in a CVODE callback failed */
+    long steps;         /* CVODE's steps and right-hand sides since creation */
+    long rhs_calls;
+    long steps_seen;    /* the counters of CVODE since its last CVodeReInit */
+    long rhs_seen;
     char message[512];
 };
 
@@ -250,6 +254,7 @@ static int reset(mtn_me_plant *p) {
         snprintf(p->message, sizeof p->message, "CVodeReInit failed at t = %.9g s", p->time);
         return -1;
     }
+    p->steps_seen = p->rhs_seen = 0; /* CVodeReInit zeroes CVODE's counters */
     return 0;
 }
 
@@ -385,6 +390,15 @@ static fmi2Status step(mtn_me_plant *p, double t, double h) {
                      cvode[0] ? cvode : "CVode failed");
             return fmi2Error;
         }
+        {
+            long nst = 0, nfe = 0;
+            CVodeGetNumSteps(p->cvode, &nst);
+            CVodeGetNumRhsEvals(p->cvode, &nfe);
+            p->steps += nst - p->steps_seen;
+            p->rhs_calls += nfe - p->rhs_seen;
+            p->steps_seen = nst;
+            p->rhs_seen = nfe;
+        }
         state_event = flag > 0;
         if (flag == CV_ROOT_RETURN) CVodeGetRootInfo(p->cvode, p->roots);
         p->time = close_to(reached, target) ? target : reached;
@@ -430,6 +444,11 @@ MTN_ME_EXPORT size_t mtn_me_events(const mtn_me_plant *plant, double *times, siz
     size_t i;
     for (i = 0; i < cap && i < plant->events; i++) times[i] = plant->event_times[i];
     return plant->events;
+}
+
+MTN_ME_EXPORT void mtn_me_counts(const mtn_me_plant *plant, long *steps, long *rhs_calls) {
+    *steps = plant->steps;
+    *rhs_calls = plant->rhs_calls;
 }
 
 MTN_ME_EXPORT int mtn_me_next_event(const mtn_me_plant *plant, double *time) {

@@ -69,6 +69,8 @@ MTN_ME_EXPORT const char *mtn_me_message(const mtn_me_plant *plant);
 MTN_ME_EXPORT double mtn_me_time(const mtn_me_plant *plant);
 /* The number of event iterations since creation; their times into times[0 .. cap). */
 MTN_ME_EXPORT size_t mtn_me_events(const mtn_me_plant *plant, double *times, size_t cap);
+/* CVODE's steps and right-hand-side calls since creation. */
+MTN_ME_EXPORT void mtn_me_counts(const mtn_me_plant *plant, long *steps, long *rhs_calls);
 /* 1 and *time when a time event is pending. */
 MTN_ME_EXPORT int mtn_me_next_event(const mtn_me_plant *plant, double *time);
 MTN_ME_EXPORT void mtn_me_free(mtn_me_plant *plant);
