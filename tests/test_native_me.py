@@ -1,14 +1,16 @@
 """Model Exchange plants in the native loop (CVODE in C, ``mtn_fmu.cosim.native_me``) against
 the Python loop with the same plant and tolerance (``mtn_fmu.cosim.model_exchange``).
 
-The fixture ``StopMass`` (tests/fmus/stop_mass, FMI 2.0) bounces against a hard stop (a state
-event) and is stiff with tau = 1e-6. Measured on an AMD EPYC (Debian 12's SUNDIALS 6.4.1 in C,
-FMPy's SUNDIALS 7 in Python): the two loops gave the same numbers to the last bit (deviation
-0) in the closed loop of 2 s and the stiff one; the impacts of 3 s with u = 5 N at the same
-times to the last bit. Both run CVODE's BDF with the same tolerances, restarts and events,
-so a difference stems from another SUNDIALS release only; the limits (``closed_loop_me``,
-1e-9 in time) sit far above 0 and far below what a wrong event or restart moves (the
-ME-against-CS difference of the same model, 8e-8 of the peak, ``tests/test_model_exchange.py``).
+The fixture ``StopMass`` (tests/fmus/stop_mass, FMI 2.0; ``StopMass3``, tests/fmus/stop_mass3,
+the same model as FMI 3.0) bounces against a hard stop (a state event) and is stiff with
+tau = 1e-6. Measured on an AMD EPYC (Debian 12's SUNDIALS 6.4.1 in C, FMPy's SUNDIALS 7 in
+Python): the two loops gave the same numbers to the last bit (deviation 0) in the closed loop
+of 2 s, the stiff one and the FMI 3.0 one; the eleven impacts of 3 s with u = 5 N at the same
+times to the last bit, FMI 2.0 and 3.0. Both run CVODE's BDF with the same tolerances,
+restarts and events, so a difference can only stem from another SUNDIALS release; the limits
+(``closed_loop_me``, 1e-9 s for the event times) sit far above 0 and far below what a wrong
+event or restart moves (the ME-against-CS difference of the same model, 8e-8 of the peak,
+``tests/test_model_exchange.py``).
 """
 
 from __future__ import annotations
@@ -39,6 +41,19 @@ def stop_mass(tmp_path_factory):
     return build_stop_mass_fmu(folder, me_only=True)
 
 
+@pytest.fixture(scope="module")
+def stop_mass3(tmp_path_factory):
+    from fmus.build_stop_mass3 import build_stop_mass3_fmu
+
+    return build_stop_mass3_fmu(tmp_path_factory.mktemp("stop_mass3_native"))
+
+
+@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
+def me_plant(request):
+    """StopMass's Model Exchange interface, FMI 2.0 or 3.0."""
+    return request.getfixturevalue("stop_mass" if request.param == 2 else "stop_mass3")
+
+
 def _closed_loop(controller, plant, loop, stop_time, params=None):
     from mtn_fmu import StepReference
     from mtn_fmu.cosim import cosimulate
@@ -52,14 +67,17 @@ def _closed_loop(controller, plant, loop, stop_time, params=None):
 
 @needs_cvode
 @pytest.mark.parametrize(
-    ("params", "stop_time"), [({}, 2.0), ({"tau": 1e-6}, 1.0)], ids=["bounce", "stiff"]
+    ("plant", "params", "stop_time"),
+    [("stop_mass", {}, 2.0), ("stop_mass", {"tau": 1e-6}, 1.0), ("stop_mass3", {}, 1.0)],
+    ids=["bounce", "stiff", "fmi3"],
 )
 def test_the_native_loop_steps_an_me_plant_as_the_python_loop(
-    native_fmus, stop_mass, params, stop_time
+    native_fmus, request, plant, params, stop_time
 ):
     controller = native_fmus[("MTNController", 2)]
-    native = _closed_loop(controller, stop_mass, "auto", stop_time, params)
-    python = _closed_loop(controller, stop_mass, "python", stop_time, params)
+    plant = request.getfixturevalue(plant)
+    native = _closed_loop(controller, plant, "auto", stop_time, params)
+    python = _closed_loop(controller, plant, "python", stop_time, params)
     assert (native.loop, native.plant_interface) == ("native", "me")
     assert (python.loop, python.plant_interface) == ("python", "me")
     assert native.data["x"].max() > 0.0999  # at the stop (x_stop = 0.1): impacts ran
@@ -79,18 +97,20 @@ def _stepped(path, native, u=5.0, stop_time=3.0, settings=None):
         if settings is not None:
             slave.stepper.settings = settings
         vr = fmu.value_references
+        real = "Real" if fmu.version == 2 else "Float64"
+        set_, get = getattr(slave, f"set{real}"), getattr(slave, f"get{real}")
         initialize(fmu)
         plant = NativeModelExchangePlant(slave) if native else None
         xs = []
         for k in range(round(stop_time / H)):
-            slave.setReal([vr["u"]], [u])
+            set_([vr["u"]], [u])
             if plant is None:
                 slave.doStep(k * H, H)
             else:
                 status = plant.lib.mtn_me_do_step(plant.handle, k * H, H, 1)
                 if status != 0:
                     return status, plant.message()
-            xs.append(slave.getReal([vr["x"]])[0])
+            xs.append(get([vr["x"]])[0])
         if plant is not None:
             plant.sync()
             assert slave.stepper.event_times == plant.event_times()
@@ -102,9 +122,9 @@ def _stepped(path, native, u=5.0, stop_time=3.0, settings=None):
 
 
 @needs_cvode
-def test_a_state_event_is_located_in_c_where_the_python_stepper_locates_it(stop_mass):
-    x_c, events_c = _stepped(stop_mass, native=True)
-    x_py, events_py = _stepped(stop_mass, native=False)
+def test_a_state_event_is_located_in_c_where_the_python_stepper_locates_it(me_plant):
+    x_c, events_c = _stepped(me_plant, native=True)
+    x_py, events_py = _stepped(me_plant, native=False)
     assert len(events_py) >= 5  # impacts on the stop, then contact
     assert len(events_c) == len(events_py)
     assert np.max(np.abs(np.subtract(events_c, events_py))) <= 1e-9
