@@ -23,6 +23,7 @@ import hashlib
 import os
 import shutil
 import sys
+import sysconfig
 import tempfile
 import threading
 import weakref
@@ -86,7 +87,8 @@ def _find_sundials() -> tuple[Path, Path]:
         looked.append(str(include))
         if not (include / "cvode" / "cvode.h").is_file():
             continue
-        for lib in (prefix / "lib" / "x86_64-linux-gnu", prefix / "lib64", prefix / "lib"):
+        multiarch = sysconfig.get_config_var("MULTIARCH") or "x86_64-linux-gnu"
+        for lib in (prefix / "lib" / multiarch, prefix / "lib64", prefix / "lib"):
             if all((lib / f"lib{name}.so").exists() for name in SUNDIALS_LIBRARIES):
                 return include, lib
     raise LoopUnavailableError(
