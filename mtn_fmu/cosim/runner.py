@@ -342,7 +342,7 @@ def _choose_loop(loop: str, ctrl: LoadedFmu, plant: LoadedFmu) -> bool:
         return False
     exchange = None  # the C loop steps an ME plant with CVODE in C (native_me), where it can
     if ctrl.interface == "me":
-        exchange = f"the controller {ctrl.path.name} runs through model exchange"
+        exchange = f"it steps ME plants, not an ME controller ({ctrl.path.name})"
     elif plant.interface == "me":
         exchange = me_unavailable_reason()
     if exchange is not None:
