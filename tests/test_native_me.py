@@ -2,15 +2,15 @@
 the Python loop with the same plant and tolerance (``mtn_fmu.cosim.model_exchange``).
 
 The fixture ``StopMass`` (tests/fmus/stop_mass, FMI 2.0; ``StopMass3``, tests/fmus/stop_mass3,
-the same model as FMI 3.0) bounces against a hard stop (a state event) and is stiff with
-tau = 1e-6. Measured on an AMD EPYC (Debian 12's SUNDIALS 6.4.1 in C, FMPy's SUNDIALS 7 in
-Python): the two loops gave the same numbers to the last bit (deviation 0) in the closed loop
-of 2 s, the stiff one and the FMI 3.0 one; the eleven impacts of 3 s with u = 5 N at the same
-times to the last bit, FMI 2.0 and 3.0. Both run CVODE's BDF with the same tolerances,
-restarts and events, so a difference can only stem from another SUNDIALS release; the limits
-(``closed_loop_me``, 1e-9 s for the event times) sit far above 0 and far below what a wrong
-event or restart moves (the ME-against-CS difference of the same model, 8e-8 of the peak,
-``tests/test_model_exchange.py``).
+the same model as FMI 3.0 with a time event and completedIntegratorStep) bounces against a
+hard stop (a state event) and is stiff with tau = 1e-6. Measured on an AMD EPYC (Debian 12's
+SUNDIALS 6.4.1 in C, FMPy's SUNDIALS 7 in Python): the two loops gave the same numbers to the
+last bit (deviation 0) in the closed loop of 2 s, the stiff one and the FMI 3.0 one; the
+impacts of 3 s with u = 5 N (and StopMass3's time event) at the same times to the last bit,
+FMI 2.0 and 3.0. Both run CVODE's BDF with the same tolerances, restarts and events, so a
+difference can only stem from another SUNDIALS release; the limits (``closed_loop_me``, 1e-9 s
+for the event times) sit far above 0 and far below what a wrong event or restart moves (the
+ME-against-CS difference of the same model, 8e-8 of the peak, ``tests/test_model_exchange.py``).
 """
 
 from __future__ import annotations
@@ -128,6 +128,8 @@ def test_a_state_event_is_located_in_c_where_the_python_stepper_locates_it(me_pl
     assert len(events_py) >= 5  # impacts on the stop, then contact
     assert len(events_c) == len(events_py)
     assert np.max(np.abs(np.subtract(events_c, events_py))) <= 1e-9
+    if me_plant.name == "StopMass3.fmu":  # its time event (a kick) between two points
+        assert 0.2505 in events_c
     assert_agrees("closed_loop_me", x_c, x_py, label="x")
 
 

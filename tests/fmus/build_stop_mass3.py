@@ -1,6 +1,7 @@
 """Build the StopMass3 FMU (a test fixture): the StopMass model (``tests/fmus/stop_mass``) as
 an FMI 3.0 Model Exchange FMU (``tests/fmus/stop_mass3``: its ``model.c`` includes StopMass's
-and maps each fmi3 call to the FMI 2.0 one; the event indicator is the variable ``z``)."""
+and maps each fmi3 call to the FMI 2.0 one; the event indicator is the variable ``z``; a time
+event at t = 0.2505 s kicks the velocity by -0.2 m/s; it needs ``completedIntegratorStep``)."""
 
 from __future__ import annotations
 

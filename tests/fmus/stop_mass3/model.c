@@ -2,7 +2,11 @@
  * StopMass3: the StopMass model (../stop_mass/model.c, included whole) as an FMI 3.0 Model
  * Exchange FMU, a test fixture of the FMI 3.0 names of the Model Exchange support: each fmi3
  * function below calls the FMI 2.0 one of the same model (the instance is StopMass's own).
- * The event indicator is the variable z (value reference 14). The functions that Model
+ * The event indicator is the variable z (value reference 14). A time event is added, so that
+ * both kinds of event are tested: at t = KICK_TIME (between two communication points of
+ * 1 ms) the velocity jumps by KICK (a kick away from the stop; none while the mass rests on
+ * it), announced as nextEventTime from the initial event iteration on; it asks for
+ * completedIntegratorStep (which asks for no event). The functions that Model
  * Exchange of this model does not use are exported (FMPy loads every FMI 3.0 function) and
  * refuse with fmi3Error.
  *
@@ -15,11 +19,16 @@
 #include "fmi3FunctionTypes.h"
 
 #define VR_Z 14
+#define KICK_TIME 0.2505
+#define KICK (-0.2)
 
 typedef struct {
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
+    int kicked; /* the time event has happened */
 } Environment;
+
+#define ENVIRONMENT(c) ((Environment *)((Instance *)(c))->cb.componentEnvironment)
 
 static void log2to3(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                     fmi2String category, fmi2String message, ...) {
@@ -88,7 +97,10 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean tolDefined, f
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { return S(fmi2ExitInitializationMode(c)); }
 fmi3Status fmi3EnterEventMode(fmi3Instance c) { return S(fmi2EnterEventMode(c)); }
 fmi3Status fmi3Terminate(fmi3Instance c) { return S(fmi2Terminate(c)); }
-fmi3Status fmi3Reset(fmi3Instance c) { return S(fmi2Reset(c)); }
+fmi3Status fmi3Reset(fmi3Instance c) {
+    ENVIRONMENT(c)->kicked = 0;
+    return S(fmi2Reset(c));
+}
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                           fmi3Float64 values[], size_t n) {
@@ -125,14 +137,23 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *needUpdate,
                                     fmi3Boolean *terminate, fmi3Boolean *nominalsChanged,
                                     fmi3Boolean *valuesChanged, fmi3Boolean *nextDefined,
                                     fmi3Float64 *next) {
+    Instance *m = (Instance *)c;
+    Environment *e = ENVIRONMENT(c);
     fmi2EventInfo info;
     fmi2Status s = fmi2NewDiscreteStates(c, &info);
     *needUpdate = info.newDiscreteStatesNeeded ? fmi3True : fmi3False;
     *terminate = info.terminateSimulation ? fmi3True : fmi3False;
     *nominalsChanged = info.nominalsOfContinuousStatesChanged ? fmi3True : fmi3False;
     *valuesChanged = info.valuesOfContinuousStatesChanged ? fmi3True : fmi3False;
-    *nextDefined = info.nextEventTimeDefined ? fmi3True : fmi3False;
-    *next = info.nextEventTime;
+    if (!e->kicked && m->time >= KICK_TIME - 1e-12) { /* the time event */
+        e->kicked = 1;
+        if (!m->contact) {
+            m->s[1] += KICK;
+            *valuesChanged = fmi3True;
+        }
+    }
+    *nextDefined = e->kicked ? fmi3False : fmi3True;
+    *next = KICK_TIME;
     return S(s);
 }
 

@@ -3,13 +3,13 @@
   fmiVersion="3.0"
   modelName="StopMass3"
   instantiationToken="{0c5e1a52-7d43-4b1e-8f6a-93d2a1b7c4e8}"
-  description="StopMass (tests/fmus/stop_mass) as an FMI 3.0 Model Exchange FMU (test fixture of the FMI 3.0 Model Exchange support)"
+  description="StopMass (tests/fmus/stop_mass) as an FMI 3.0 Model Exchange FMU with a time event, a kick of the velocity at t = 0.2505 s (test fixture of the FMI 3.0 Model Exchange support)"
   generationTool="hand-written (mtn-fmu tests/fmus/stop_mass3)"
   variableNamingConvention="structured">
 
   <ModelExchange modelIdentifier="StopMass3" canGetAndSetFMUState="false"
     canSerializeFMUState="false" providesDirectionalDerivatives="false"
-    needsCompletedIntegratorStep="false"/>
+    needsCompletedIntegratorStep="true"/>
 
   <UnitDefinitions>
     <Unit name="s"><BaseUnit s="1"/></Unit>
