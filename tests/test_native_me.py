@@ -80,7 +80,8 @@ def test_the_native_loop_steps_an_me_plant_as_the_python_loop(
     python = _closed_loop(controller, plant, "python", stop_time, params)
     assert (native.loop, native.plant_interface) == ("native", "me")
     assert (python.loop, python.plant_interface) == ("python", "me")
-    assert native.data["x"].max() > 0.0999  # at the stop (x_stop = 0.1): impacts ran
+    if plant.name != "StopMass3.fmu":  # (its kick at 0.2505 s keeps the mass off the stop)
+        assert native.data["x"].max() > 0.0999  # at the stop (x_stop = 0.1): impacts ran
     for name in native.data.dtype.names:
         assert_agrees("closed_loop_me", native.data[name], python.data[name], label=name)
 
