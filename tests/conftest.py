@@ -51,6 +51,7 @@ LAYER_OF_MODULE = {
     "test_libcosim": "cosim",
     "test_me_tools": "cosim",
     "test_native_loop": "cosim",
+    "test_native_me": "cosim",
     "test_toolchains": "cosim",
     "test_examples": "studies",
     "test_faults": "studies",

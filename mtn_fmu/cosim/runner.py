@@ -52,6 +52,7 @@ from mtn_fmu.cosim.native_loop import (
     NativeLoop,
     unavailable_reason,
 )
+from mtn_fmu.cosim.native_me import unavailable_reason as me_unavailable_reason
 from mtn_fmu.errors import InputError, RunError
 from mtn_fmu.parameters import ParameterValue
 from mtn_fmu.reference import Reference
@@ -208,7 +209,8 @@ def cosimulate(
     plant_interface : {None, "cs", "me"}
         How the plant runs: ``"cs"`` co-simulation (it integrates itself), ``"me"`` model
         exchange (CVODE integrates it between the communication points with the input held,
-        :mod:`mtn_fmu.cosim.model_exchange`; the Python loop), ``None`` co-simulation where
+        :mod:`mtn_fmu.cosim.model_exchange`; in the native loop CVODE in C where SUNDIALS is
+        installed, :mod:`mtn_fmu.cosim.native_me`), ``None`` co-simulation where
         the plant FMU has it, else model exchange. The result's ``plant_interface`` says which.
     plant_me_settings : ModelExchangeSettings, optional
         How CVODE integrates a model-exchange plant (its tolerance); refused for a plant
@@ -370,13 +372,14 @@ def _choose_loop(loop: str, ctrl: LoadedFmu, plant: LoadedFmu) -> bool:
     """Whether the loop runs natively (``loop`` is one of :data:`LOOPS`)."""
     if loop == "python":
         return False
-    exchange = [f.path.name for f in (ctrl, plant) if f.interface == "me"]
-    if exchange:  # the C loop steps co-simulation FMUs only; CVODE runs in Python here
+    exchange = None  # the C loop steps an ME plant with CVODE in C (native_me), where it can
+    if ctrl.interface == "me":
+        exchange = f"it steps ME plants, not an ME controller ({ctrl.path.name})"
+    elif plant.interface == "me":
+        exchange = me_unavailable_reason()
+    if exchange is not None:
         if loop == "native":
-            raise LoopUnavailableError(
-                f"loop='native' steps co-simulation FMUs only; {', '.join(exchange)} "
-                "run(s) through model exchange (use loop='python' or 'auto')"
-            )
+            raise LoopUnavailableError(f"loop='native': {exchange} (use loop='python' or 'auto')")
         return False
     python = [f.path.name for f in (ctrl, plant) if f.python]
     if python:
@@ -576,7 +579,10 @@ def _native_loop(run: _LoopRun) -> int:
     role, fmi2, fmi3 = CALLS[stop.call]
     fmu = plant_fmu if role == "plant" else ctrl_fmu
     status = TERMINATE if stop.kind == STOP_TERMINATE else stop.status
-    raise refused_error(status, role, fmi2 if fmu.version == 2 else fmi3, stop.point)
+    name = fmi2 if fmu.version == 2 else fmi3
+    if fmu.interface == "me" and name.endswith("DoStep"):  # CVODE in C: why it failed
+        name = function_name(fmu, "doStep")
+    raise refused_error(status, role, name, stop.point)
 
 
 def _rows(
