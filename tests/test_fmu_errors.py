@@ -462,7 +462,9 @@ CORRUPT = [
     ("empty_zip", "is not a valid FMU: it has no modelDescription.xml"),
     ("no_model_description", "is not a valid FMU: it has no modelDescription.xml"),
     ("bad_xml", "is not a valid FMU"),
-    ("model_exchange_only", "is not an FMI 2.0 co-simulation FMU"),
+    # the controller must be a co-simulation FMU; a plant is taken through model exchange,
+    # where this one's binary (a co-simulation one) lacks the functions
+    ("model_exchange_only", "has no co-simulation interface (it offers model exchange)"),
     ("missing", "FMU not found"),
     ("directory", "FMU not found"),
 ]
@@ -475,6 +477,10 @@ def test_corrupt_fmu_gives_fmu_load_error(built_fmus, tmp_path, role, kind, text
     fmus = [bad, built_fmus[1]] if role == "controller" else [built_fmus[0], bad]
     with pytest.raises(FmuLoadError) as exc:
         cosimulate(*fmus, StepReference(1.0), 0.01)
+    if kind == "model_exchange_only" and role == "plant":
+        assert "cannot instantiate the FMU" in str(exc.value)
+        assert "undefined symbol: fmi2CompletedIntegratorStep" in str(exc.value)
+        return
     assert text in str(exc.value) and str(bad) in str(exc.value)
 
 

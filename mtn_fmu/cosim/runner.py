@@ -247,7 +247,8 @@ def cosimulate(
     c2p = dict(controller_to_plant or {"u": "u"})
     log: list[str] = []
     monitor, record, stopped = active(), None, False
-    ctrl = load_fmu(Path(controller_fmu), "controller", log, debug_logging)
+    # the controller is a discrete block: co-simulation only
+    ctrl = load_fmu(Path(controller_fmu), "controller", log, debug_logging, "cs")
     try:
         plant = load_fmu(
             Path(plant_fmu), "plant", log, debug_logging, plant_interface, plant_me_settings
