@@ -131,9 +131,11 @@ TOLERANCES: dict[str, Tolerance] = {
         "a closed loop with a Model Exchange plant (StopMass: impacts on a hard stop, stiff "
         "with tau = 1e-6) in the native loop (CVODE in C, Debian's SUNDIALS 6.4.1) against "
         "the Python loop (FMPy's CVODE, SUNDIALS 7), each signal relative to its peak: the "
-        "same BDF steps, restarts and events; measured 0 (the same bits), the limit leaves "
-        "room for another SUNDIALS release and stays far below the ME-against-CS difference "
-        "of the model (8e-8)",
+        "same BDF steps, restarts and events; measured 0 under the release, fma-contract, O0 "
+        "and clang-O3-native-fma builds of the loop (the same bits: its C only calls the FMU "
+        "and CVODE, whose arithmetic those flags do not compile), the limit leaves room for "
+        "another SUNDIALS release and stays far below the ME-against-CS difference of the "
+        "model (8e-8)",
     ),
     "servo_plant_y": Tolerance(
         1e-9,

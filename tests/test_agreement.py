@@ -13,7 +13,9 @@ from agreement import SPREAD_LOG_ENV, TOLERANCES, assert_agrees, deviation
 @pytest.mark.parametrize("quantity", list(TOLERANCES))
 def test_each_tolerance_is_100_times_its_measured_spread(quantity):
     tolerance = TOLERANCES[quantity]
-    assert tolerance.measured > 0.0, "a measured worst case, not a guess"
+    # a measured worst case, not a guess: a spread of exactly 0 (the same bits under every
+    # variant) must say where it was measured
+    assert tolerance.measured > 0.0 or "measured 0 under" in tolerance.what, quantity
     assert tolerance.margin >= 100.0, (quantity, tolerance.margin)
     # and far below a real change: one part in a million of control.k moves u by ~1e-6
     assert tolerance.limit <= 1e-6 or quantity == "expm_badly_scaled"
