@@ -125,7 +125,7 @@ def test_unusable_golden_exits_2_before_running(tmp_path, capsys, monkeypatch, c
     edit, expected = BAD_GOLDEN[case]
     path = _corrupted(tmp_path, edit)
     ran = []
-    monkeypatch.setattr(regress, "run_scenario", lambda *a: ran.append(a))
+    monkeypatch.setattr(regress, "run_in_worker", lambda *a: ran.append(a))
     report = tmp_path / "r"
     code, out, err = _regress(capsys, str(path), "--report-dir", str(report))
     assert code == 2, out + err
@@ -268,7 +268,7 @@ def test_an_unwritable_or_busy_report_dir_exits_2_before_running(
     tmp_path, capsys, monkeypatch, short_golden
 ):
     ran = []
-    monkeypatch.setattr(regress, "run_scenario", lambda *a: ran.append(a))
+    monkeypatch.setattr(regress, "run_in_worker", lambda *a: ran.append(a))
     path = _variant(tmp_path, short_golden, "v")
     blocker = tmp_path / "file"
     blocker.write_text("")
@@ -284,7 +284,7 @@ def test_a_record_never_overwrites_the_golden(tmp_path, capsys, monkeypatch):
     """The golden file in the report directory under the scenario's name: a failed run
     would replace it with its own result, so it is refused and the golden stays."""
     ran = []
-    monkeypatch.setattr(regress, "run_scenario", lambda *a: ran.append(a))
+    monkeypatch.setattr(regress, "run_in_worker", lambda *a: ran.append(a))
     report = tmp_path / "r"
     report.mkdir()
     golden = report / "k3.csv"
@@ -417,7 +417,8 @@ piston_pos = {{ atol = 1e-9 }}
 
 def test_an_interrupted_run_leaves_no_stale_report(tmp_path, capsys, monkeypatch, short_golden):
     """Ctrl-C in the middle of a batch: the earlier run's junit.xml (all passed) and
-    summary.md are gone, nothing is written in their place."""
+    summary.md are replaced by this run's, marked incomplete, the scenario skipped; exit
+    130 with one line."""
     report = tmp_path / "r"
     report.mkdir()
     (report / "junit.xml").write_text('<testsuites failures="0"/>')
@@ -426,8 +427,22 @@ def test_an_interrupted_run_leaves_no_stale_report(tmp_path, capsys, monkeypatch
     def interrupted(*args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(regress, "run_scenario", interrupted)
+    monkeypatch.setattr(regress, "run_in_worker", interrupted)
     path = _variant(tmp_path, short_golden, "v")
-    with pytest.raises(KeyboardInterrupt):
-        main(["regress", str(path), "--report-dir", str(report)])
-    assert sorted(p.name for p in report.iterdir()) == [OutputLock.NAME]
+    code, out, err = _regress(capsys, str(path), "--report-dir", str(report))
+    assert code == 130 and out == "", out + err
+    assert err == (
+        "mtn-fmu regress: interrupted (SIGINT): 0 of 1 scenarios run; "
+        "summary.md and junit.xml written for them\n"
+    )
+    assert sorted(p.name for p in report.iterdir()) == [
+        OutputLock.NAME,
+        "junit.xml",
+        "summary.md",
+    ]
+    suite = ET.parse(report / "junit.xml").getroot().find("testsuite")
+    assert (suite.get("tests"), suite.get("skipped")) == ("1", "1")
+    assert suite.find("properties/property[@name='incomplete']").get("value") == (
+        "interrupted by SIGINT"
+    )
+    assert "INCOMPLETE: interrupted by SIGINT" in (report / "summary.md").read_text()

@@ -245,7 +245,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="run scenario files against their thresholds and golden results",
         description="Run scenario files (TOML, scenarios/README.md) through the FMPy runner; "
         "compare with their golden CSVs and metric thresholds; write summary.md and "
-        "junit.xml. Exit 0 all passed, 1 something regressed, 2 unusable input.",
+        "junit.xml. Each run in a worker process: a crash or a hang fails that scenario only. "
+        "Exit 0 all passed, 1 something regressed, crashed or timed out, 2 unusable input, "
+        "130/143 interrupted by SIGINT/SIGTERM (reports written for the scenarios run).",
     )
     r.add_argument("files", nargs="+", help="scenario files or directories of them")
     r.add_argument("--report-dir", type=Path, default=Path("out/regress"))
@@ -253,6 +255,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--update-golden", action="store_true", help="rewrite the golden files from this run"
     )
     r.add_argument("--build-dir", type=Path, default=None, help="where to build FMUs")
+    r.add_argument(
+        "--run-timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="kill a scenario's run after this long (it FAILED: timeout); default max(60 s, "
+        "50 x steps x 1e-4 s)",
+    )
     r.set_defaults(func=cmd_regress)
 
     w = sub.add_parser(

@@ -171,12 +171,17 @@ def cmd_docs(args: argparse.Namespace) -> int:
 
 
 def cmd_regress(args: argparse.Namespace) -> int:
-    report = run_regression(
-        args.files,
-        args.report_dir,
-        update_golden=args.update_golden,
-        build_dir=args.build_dir,
-    )
+    try:
+        with stop_on_signals():
+            report = run_regression(
+                args.files,
+                args.report_dir,
+                update_golden=args.update_golden,
+                build_dir=args.build_dir,
+                run_timeout=args.run_timeout,
+            )
+    except KeyboardInterrupt as exc:  # SIGINT, SIGTERM: one line, what was kept, exit 130/143
+        return _interrupted("regress", exc)
     for o in report.outcomes:
         stream = sys.stdout if o.status == "passed" else sys.stderr
         ran = "; plant through model exchange" if o.plant_interface.startswith("model") else ""

@@ -27,10 +27,16 @@ its columns, finite values, increasing times on the run's grid, every point kept
 error naming the file, the column and the row), and a point is inside its band only if
 ``d <= allowed`` holds, so a NaN on either side is outside it.
 
-Outcome of a scenario: ``passed``; ``failed`` (a threshold or a band is violated, or the
-co-simulation stopped or raised: its message, the exception's type and the partial result
-are kept); ``error`` (unusable input: a bad scenario or golden file, a missing FMU, an
-unknown variable); ``skipped`` (not run because another file of the batch is unusable).
+Each co-simulation runs in a supervised worker process (:mod:`mtn_fmu.studies.regress_runs`):
+a crash of its FMU (``crashed (SIGSEGV)``) or a run past its timeout (``timeout``) fails that
+scenario only. SIGINT or SIGTERM stops the batch: the reports are written for the scenarios
+run, the others ``skipped``, the summary marked incomplete (exit 130/143).
+
+Outcome of a scenario: ``passed``; ``failed`` (a threshold or a band is violated, the
+co-simulation stopped or raised, its worker crashed or timed out: its message, the
+exception's type and the partial result are kept); ``error`` (unusable input: a bad
+scenario or golden file, a missing FMU, an unknown variable); ``skipped`` (not run because
+another file of the batch is unusable, or the batch was interrupted).
 Every scenario and golden file of a batch is read and checked first: if any is unusable,
 nothing runs (the others are reported ``skipped``) and the exit code is 2, so that a typo in
 one file never costs the time of the others' runs only to fail anyway.
@@ -50,11 +56,12 @@ import dataclasses
 import datetime
 import math
 import platform
+import signal
 import tempfile
 import time
 import traceback
 import xml.etree.ElementTree as ET
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -72,9 +79,7 @@ from mtn_fmu.outputs import (
     check_writable,
     markdown_cell,
     remove_outputs,
-    save_figure,
 )
-from mtn_fmu.plotting import axis_label, subplots
 from mtn_fmu.studies.golden import (
     SignalCheck,
     check_golden,
@@ -82,12 +87,15 @@ from mtn_fmu.studies.golden import (
     read_golden,
     validate_golden,
 )
+from mtn_fmu.studies.regress_plot import plot_difference as _plot_difference
+from mtn_fmu.studies.regress_runs import RunLostError, interrupted_line, run_each, run_in_worker
+from mtn_fmu.studies.runs import StudyInterrupted, check_run_timeout
 from mtn_fmu.studies.scenario import (
     FmuBuilder,
     Scenario,
     load_scenario,
     resolve_fmus,
-    run_scenario,
+    run_scenario,  # noqa: F401 (the worker calls regress.run_scenario: tests replace it)
     scenario_metrics,
     write_signal_csv,
 )
@@ -173,19 +181,25 @@ class RegressionReport:
     )
     #: Why the reports could not be written (an :class:`~mtn_fmu.outputs.OutputError`).
     output_error: str = ""
+    #: The signal that stopped the batch (SIGINT, SIGTERM), 0 if none: then incomplete.
+    interrupted: int = 0
 
     def count(self, status: str) -> int:
         return sum(o.status == status for o in self.outcomes)
 
     @property
     def exit_code(self) -> int:
-        """2 for unusable input anywhere, else 1 for any failure, else 0."""
+        """128 + signal if interrupted, 2 for unusable input, 1 for any failure, else 0."""
+        if self.interrupted:
+            return 128 + self.interrupted
         if self.count(ERROR):
             return EXIT_USAGE
         return EXIT_FAILED if self.count(FAILED) or self.output_error else EXIT_OK
 
     def headline(self) -> str:
         skipped = f", {self.count(SKIPPED)} not run" if self.count(SKIPPED) else ""
+        if self.interrupted:
+            skipped += f" (INCOMPLETE: interrupted by {signal.Signals(self.interrupted).name})"
         return (
             f"{self.count(PASSED)} passed, {self.count(FAILED)} failed, "
             f"{self.count(ERROR)} errors{skipped} in {self.duration:.1f} s"
@@ -242,6 +256,10 @@ class RegressionReport:
             timestamp=self.timestamp,
             hostname=platform.node(),
         )
+        if self.interrupted:  # the cases not run are skipped; say why the suite is short
+            why = f"interrupted by {signal.Signals(self.interrupted).name}"
+            props = ET.SubElement(suite, "properties")
+            ET.SubElement(props, "property", name="incomplete", value=why)
         for o in self.outcomes:
             case = ET.SubElement(
                 suite,
@@ -395,12 +413,12 @@ def _keep(write: Callable[[], Path], what: str) -> tuple[tuple[Path, ...], str]:
 
 
 def _run_one(
-    prep: _Prepared, builder: FmuBuilder, report_dir: Path, update_golden: bool
+    prep: _Prepared, builder: FmuBuilder, report_dir: Path, update_golden: bool, timeout=None
 ) -> ScenarioOutcome:
     """Run one checked scenario; whatever it raises is its failure, with the cause."""
     t0 = time.perf_counter()
     try:
-        return _run_checks(prep, builder, report_dir, update_golden, t0)
+        return _run_checks(prep, builder, report_dir, update_golden, t0, timeout)
     except Exception as exc:  # any failure is this scenario's; the others run
         return ScenarioOutcome(
             name=prep.name,
@@ -415,7 +433,7 @@ def _run_one(
 
 
 def _run_checks(
-    prep: _Prepared, builder: FmuBuilder, report_dir: Path, update_golden: bool, t0: float
+    prep: _Prepared, builder: FmuBuilder, report_dir: Path, update_golden: bool, t0, timeout
 ) -> ScenarioOutcome:
     scenario, golden, name = prep.scenario, prep.golden, prep.name
     if scenario is None or prep.error is not None:  # never: run_regression runs none then
@@ -428,7 +446,10 @@ def _run_checks(
 
     try:
         controller, plant = resolve_fmus(scenario, builder)
-        result = run_scenario(scenario, controller, plant)
+        result = run_in_worker(scenario, str(controller), str(plant), timeout)
+    except RunLostError as exc:  # its worker crashed, it timed out, it raised
+        kw = {"cause": exc.kind, "trace": exc.trace}
+        return outcome(FAILED, message=exc.message, crashed=True, **kw)
     except InputError as exc:  # a missing FMU, an unknown variable, a step size it refuses
         return outcome(ERROR, message=str(exc))
     except CosimulationError as exc:
@@ -534,59 +555,6 @@ def _run_checks(
     )
 
 
-def _plot_difference(
-    name: str,
-    data: NDArray[np.void],
-    golden: dict[str, NDArray[np.float64]],
-    checks: Sequence[SignalCheck],
-    report_dir: Path,
-    title: str = "",
-    units: Mapping[str, str] | None = None,
-) -> Path:
-    """``<name>.png``: for each failed signal, its deviation from the golden and the band
-    (``atol + rtol |golden|``), the points outside it marked; titled with what ran, the
-    deviations in the signals' units."""
-
-    failed = [c for c in checks if not c.passed]
-    fig, axes = subplots(len(failed), 1, sharex=True, figsize=(9, 2.4 * len(failed) + 0.9))
-    axes = np.atleast_1d(axes)
-    t = golden["time"]
-    k = np.searchsorted(np.asarray(data["time"]), t)
-    for ax, check in zip(axes, failed, strict=True):
-        g = golden[check.signal]
-        d = np.asarray(data[check.signal], dtype=float)[k] - g
-        band = check.atol + check.rtol * np.abs(g)
-        out = np.abs(d) > band
-        ax.fill_between(
-            t,
-            -band,
-            band,
-            color="tab:green",
-            alpha=0.25,
-            lw=0,
-            label=f"allowed band (atol {check.atol:.3g}, rtol {check.rtol:.3g})",
-        )
-        ax.plot(t, d, lw=0.8, color="tab:blue", label="this run - golden")
-        ax.plot(t[out], d[out], "r.", ms=3, label=f"outside ({check.outside} of {check.points})")
-        ax.set_ylabel(axis_label(f"d {check.signal}", unit=(units or {}).get(check.signal, "")))
-        ax.set_title(
-            f"{check.signal}: worst {check.max_deviation:.3g} at {check.worst_time:.4g} s",
-            fontsize=8,
-        )
-        ax.legend(loc="best", fontsize=7)
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(
-        f"{title or name}\ndeviation from the golden result: {len(failed)} signal(s) outside "
-        "their band",
-        fontsize=10,
-    )
-    fig.tight_layout()
-    path = report_dir / f"{name}.png"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return save_figure(fig, path, dpi=100)
-
-
 def run_regression(
     paths: Iterable[str | Path],
     report_dir: str | Path = "out/regress",
@@ -594,6 +562,7 @@ def run_regression(
     update_golden: bool = False,
     build_dir: str | Path | None = None,
     write_reports: bool = True,
+    run_timeout: float | None = None,
 ) -> RegressionReport:
     """Run scenario files and check them; write ``summary.md`` and ``junit.xml``.
 
@@ -616,6 +585,9 @@ def run_regression(
         Where FMUs asked for with ``build`` are built (default: a temporary directory).
     write_reports : bool
         Write the two report files.
+    run_timeout : float, optional
+        Seconds a scenario's run may take before its worker is killed (``timeout``);
+        default :func:`~mtn_fmu.studies.runs.default_run_timeout` of its length.
 
     Returns
     -------
@@ -628,9 +600,13 @@ def run_regression(
     InputError
         The report directory is not writable or is in use by another run, a directory
         given holds no scenario file, or an earlier report cannot be removed.
+    mtn_fmu.studies.runs.StudyInterrupted
+        SIGINT or SIGTERM: the reports were written for the scenarios run (``kept``).
     """
 
+    check_run_timeout(run_timeout)
     report_dir = check_writable(report_dir)
+    stop = 0
     files = expand_paths(paths)
     stems = [p.stem for p in files]
     t0 = time.perf_counter()
@@ -656,14 +632,22 @@ def run_regression(
             remove_outputs(*(a for a in stale if a.resolve() not in inputs))
             with tempfile.TemporaryDirectory(prefix="mtn-fmu-regress-") as tmp:
                 builder = FmuBuilder(build_dir or tmp)
-                for p in prepared:
-                    outcomes.append(_run_one(p, builder, report_dir, update_golden))
-        report = RegressionReport(tuple(outcomes), time.perf_counter() - t0)
+                outcomes, stop = run_each(
+                    prepared,
+                    lambda p: _run_one(p, builder, report_dir, update_golden, run_timeout),
+                    lambda p, why: ScenarioOutcome(p.name, p.path, SKIPPED, message=why),
+                )
+        report = RegressionReport(tuple(outcomes), time.perf_counter() - t0, interrupted=stop)
+        written = "summary.md and junit.xml written for them" if write_reports else ""
         if write_reports:
             try:
                 report.write(report_dir)
             except OutputError as exc:
                 report = dataclasses.replace(report, output_error=str(exc))
+                written = f"no reports written: {exc}"
+    if stop:
+        done = len(outcomes) - report.count(SKIPPED)
+        raise StudyInterrupted(stop, interrupted_line(stop, done, len(outcomes), written))
     return report
 
 

@@ -108,6 +108,10 @@ class RunTask:
     controller_fmu: str
     plant_fmu: str
 
+    def execute(self) -> RunOutcome:
+        """Run it (in a worker): :func:`execute_run` (a subclass may return more)."""
+        return execute_run(self)  # looked up at each call (tests replace it)
+
 
 @dataclass(frozen=True)
 class RunOutcome:
@@ -320,7 +324,7 @@ def _enter_worker(parent: int, tmp: str) -> None:
 
 def _execute_guarded(task: RunTask) -> RunOutcome:
     try:
-        return execute_run(task)  # looked up at each call (tests replace it)
+        return task.execute()
     except Exception as exc:  # any error of a run is its outcome, the study goes on
         return _failure(task, f"{type(exc).__name__}: {exc}")
 
