@@ -59,6 +59,7 @@ LAYER_OF_MODULE = {
     "test_paper_regression": "studies",
     "test_regress": "studies",
     "test_regress_gate": "studies",
+    "test_regress_faults": "studies",
     "test_sweep": "studies",
     "test_tune": "studies",
     "test_tune_fail_fast": "studies",
