@@ -79,6 +79,7 @@ from mtn_fmu.outputs import (
     check_writable,
     markdown_cell,
     remove_outputs,
+    save_figure,
 )
 from mtn_fmu.studies.golden import (
     SignalCheck,
@@ -87,7 +88,7 @@ from mtn_fmu.studies.golden import (
     read_golden,
     validate_golden,
 )
-from mtn_fmu.studies.regress_plot import plot_difference as _plot_difference
+from mtn_fmu.studies.regress_plot import plot_difference
 from mtn_fmu.studies.regress_runs import RunLostError, interrupted_line, run_each, run_in_worker
 from mtn_fmu.studies.runs import StudyInterrupted, check_run_timeout
 from mtn_fmu.studies.scenario import (
@@ -553,6 +554,11 @@ def _run_checks(
         golden_updated=updated,
         plant_interface=describe_interface(result.plant_interface, scenario.run.me_settings),
     )
+
+
+def _plot_difference(*args, **kwargs) -> Path:
+    """:func:`~mtn_fmu.studies.regress_plot.plot_difference`, saved by ``save_figure``."""
+    return plot_difference(*args, save=save_figure, **kwargs)
 
 
 def run_regression(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -23,10 +23,11 @@ def plot_difference(
     report_dir: Path,
     title: str = "",
     units: Mapping[str, str] | None = None,
+    save: Callable[..., Path] = save_figure,
 ) -> Path:
     """``<name>.png``: for each failed signal, its deviation from the golden and the band
     (``atol + rtol |golden|``), the points outside it marked; titled with what ran, the
-    deviations in the signals' units."""
+    deviations in the signals' units; written by ``save`` (``save_figure``)."""
 
     failed = [c for c in checks if not c.passed]
     fig, axes = subplots(len(failed), 1, sharex=True, figsize=(9, 2.4 * len(failed) + 0.9))
@@ -65,4 +66,4 @@ def plot_difference(
     fig.tight_layout()
     path = report_dir / f"{name}.png"
     path.parent.mkdir(parents=True, exist_ok=True)
-    return save_figure(fig, path, dpi=100)
+    return save(fig, path, dpi=100)
