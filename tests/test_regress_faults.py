@@ -271,3 +271,27 @@ def test_sigint_with_the_python_fmus_does_not_segfault(tmp_path):
     assert cmd.survivors() == [] and cmd.left_in_tmp() == []
     assert _suite(report).get("skipped") == "1"
     assert os.path.getsize(report / "summary.md") > 0
+
+
+def test_a_signal_while_the_reports_are_written_leaves_none(fmus, tmp_path, capsys, monkeypatch):
+    """SIGINT as the last report is written (no earlier signal): neither report is left (a
+    summary.md without its junit.xml is no report), exit 130, one line saying so."""
+    from mtn_fmu.studies import regress
+
+    real = regress.RegressionReport.write
+
+    def write(self, report_dir):
+        real(self, report_dir)  # both written, then the signal
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(regress.RegressionReport, "write", write)
+    path = _scenario(tmp_path, "good", fmus, "none")
+    report = tmp_path / "r"
+    code = main(["regress", str(path), "--report-dir", str(report)])
+    out, err = capsys.readouterr()
+    assert code == 130 and out == "", out + err
+    assert err == (
+        "mtn-fmu regress: interrupted (SIGINT) while writing the reports: none written; "
+        "run the same command again\n"
+    )
+    assert sorted(p.name for p in report.iterdir()) == [OutputLock.NAME]

@@ -89,8 +89,8 @@ from mtn_fmu.studies.golden import (
     validate_golden,
 )
 from mtn_fmu.studies.regress_plot import plot_difference
-from mtn_fmu.studies.regress_runs import RunLostError, interrupted_line, run_each, run_in_worker
-from mtn_fmu.studies.runs import StudyInterrupted, check_run_timeout
+from mtn_fmu.studies.regress_runs import RunLostError, finish, run_each, run_in_worker
+from mtn_fmu.studies.runs import check_run_timeout
 from mtn_fmu.studies.scenario import (
     FmuBuilder,
     Scenario,
@@ -644,17 +644,7 @@ def run_regression(
                     lambda p, why: ScenarioOutcome(p.name, p.path, SKIPPED, message=why),
                 )
         report = RegressionReport(tuple(outcomes), time.perf_counter() - t0, interrupted=stop)
-        written = "summary.md and junit.xml written for them" if write_reports else ""
-        if write_reports:
-            try:
-                report.write(report_dir)
-            except OutputError as exc:
-                report = dataclasses.replace(report, output_error=str(exc))
-                written = f"no reports written: {exc}"
-    if stop:
-        done = len(outcomes) - report.count(SKIPPED)
-        raise StudyInterrupted(stop, interrupted_line(stop, done, len(outcomes), written))
-    return report
+        return finish(report, report_dir if write_reports else None, SKIPPED)
 
 
 def _refuse_overwriting(p: _Prepared, report_dir: Path, inputs: set[Path]) -> _Prepared:

@@ -15,6 +15,7 @@ written for the others and :class:`~mtn_fmu.studies.runs.StudyInterrupted` says 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import re
@@ -23,10 +24,12 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from mtn_fmu.cosim import CosimulationError
 from mtn_fmu.errors import InputError, RunError
+from mtn_fmu.outputs import OutputError, remove_outputs
 from mtn_fmu.studies.runs import (
     CRASHED,
     FAILED,
@@ -40,7 +43,7 @@ from mtn_fmu.studies.runs import (
 )
 from mtn_fmu.studies.scenario import Scenario
 
-__all__ = ["RunLostError", "ScenarioRunTask", "run_each", "run_in_worker"]
+__all__ = ["RunLostError", "ScenarioRunTask", "finish", "run_each", "run_in_worker"]
 
 
 class RunLostError(RunError):
@@ -172,8 +175,38 @@ def run_each(
     return outcomes, 0
 
 
-def interrupted_line(signum: int, done: int, total: int, written: str) -> str:
-    """The one line of an interrupted batch: how many scenarios ran, what was written."""
-    return (
-        f"interrupted ({signal.Signals(signum).name}): {done} of {total} scenarios run; {written}"
-    )
+def finish(report: Any, report_dir: Path | None, skipped: str) -> Any:
+    """Write ``report`` into ``report_dir`` (``None``: no reports); the report, with the
+    reason if it could not be written (``output_error``).
+
+    Raises
+    ------
+    mtn_fmu.studies.runs.StudyInterrupted
+        The batch was interrupted (``report.interrupted``), once the reports are written:
+        ``kept`` says how many scenarios ran and what was written. Or a signal came while
+        the reports were being written: then none is left.
+    """
+    written = "summary.md and junit.xml written for them" if report_dir else "no reports"
+    if report_dir is not None:
+        try:
+            report.write(report_dir)
+        except OutputError as exc:
+            report = dataclasses.replace(report, output_error=str(exc))
+            written = f"no reports written: {exc}"
+        except KeyboardInterrupt as exc:  # the first signal, as the reports were written
+            remove_outputs(report_dir / "summary.md", report_dir / "junit.xml")
+            signum = exc.signum if isinstance(exc, StudyInterrupted) else int(signal.SIGINT)
+            raise StudyInterrupted(
+                signum,
+                f"interrupted ({signal.Signals(signum).name}) while writing the reports: "
+                "none written; run the same command again",
+            ) from None
+    if report.interrupted:
+        stop, total = report.interrupted, len(report.outcomes)
+        done = total - report.count(skipped)
+        raise StudyInterrupted(
+            stop,
+            f"interrupted ({signal.Signals(stop).name}): {done} of {total} scenarios run; "
+            f"{written}",
+        )
+    return report
