@@ -172,8 +172,11 @@ def test_a_crash_and_a_hang_fail_only_their_scenarios(fmus, tmp_path, capsys, mo
     assert list(private.iterdir()) == []  # with its temporary directory
 
 
-def test_the_default_run_timeout_follows_the_scenario(fmus, tmp_path, capsys):
-    """No --run-timeout: runs.py's rule (60 s for a short run), stated on a bad value."""
+def test_the_default_run_timeout_follows_the_scenario(fmus, tmp_path, capsys, monkeypatch):
+    """No --run-timeout: runs.py's rule, ``max(floor, 50 x steps x 1e-4 s)`` (the floor
+    lowered to 1 s here, so that a hang ends soon); a bad value is unusable input."""
+    from mtn_fmu.studies import runs
+
     path = _scenario(tmp_path, "good", fmus, "none")
     for bad in ("0", "-1", "inf", "nan"):
         args = ["regress", str(path), "--report-dir", str(tmp_path / "r"), "--run-timeout", bad]
@@ -181,8 +184,16 @@ def test_the_default_run_timeout_follows_the_scenario(fmus, tmp_path, capsys):
         err = capsys.readouterr().err
         assert code == 2 and "the run timeout must be a number of seconds > 0" in err, err
         assert not (tmp_path / "r" / "junit.xml").exists()
-    assert main(["regress", str(path), "--report-dir", str(tmp_path / "r")]) == 0
-    assert "1 passed, 0 failed" in capsys.readouterr().out
+    monkeypatch.setattr(runs, "TIMEOUT_FLOOR", 1.0)
+    hang = _scenario(tmp_path, "hang", fmus, "hang")
+    t0 = time.monotonic()
+    code = main(["regress", str(path), str(hang), "--report-dir", str(tmp_path / "r")])
+    took = time.monotonic() - t0
+    out, err = capsys.readouterr()
+    assert code == 1 and "PASSED good" in out, out + err
+    # 300 steps: 50 x 300 x 1e-4 s = 1.5 s, above the floor of 1 s
+    assert "FAILED hang" in err and "no result within the run timeout of 1.5 s" in err
+    assert 1.5 <= took < 20.0
 
 
 def _wait_for_worker(cmd: Command, alive_for: float, within: float = 60.0) -> int:
