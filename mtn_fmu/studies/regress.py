@@ -414,7 +414,11 @@ def _keep(write: Callable[[], Path], what: str) -> tuple[tuple[Path, ...], str]:
 
 
 def _run_one(
-    prep: _Prepared, builder: FmuBuilder, report_dir: Path, update_golden: bool, timeout=None
+    prep: _Prepared,
+    builder: FmuBuilder,
+    report_dir: Path,
+    update_golden: bool,
+    timeout: float | None = None,
 ) -> ScenarioOutcome:
     """Run one checked scenario; whatever it raises is its failure, with the cause."""
     t0 = time.perf_counter()
@@ -434,7 +438,12 @@ def _run_one(
 
 
 def _run_checks(
-    prep: _Prepared, builder: FmuBuilder, report_dir: Path, update_golden: bool, t0, timeout
+    prep: _Prepared,
+    builder: FmuBuilder,
+    report_dir: Path,
+    update_golden: bool,
+    t0: float,
+    timeout: float | None,
 ) -> ScenarioOutcome:
     scenario, golden, name = prep.scenario, prep.golden, prep.name
     if scenario is None or prep.error is not None:  # never: run_regression runs none then

@@ -25,7 +25,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mtn_fmu.cosim import CosimulationError
 from mtn_fmu.errors import InputError, RunError
@@ -42,6 +42,10 @@ from mtn_fmu.studies.runs import (
     run_tasks,
 )
 from mtn_fmu.studies.scenario import Scenario
+
+if TYPE_CHECKING:
+    from mtn_fmu.cosim import CosimulationResult
+    from mtn_fmu.studies.regress import RegressionReport
 
 __all__ = ["RunLostError", "ScenarioRunTask", "finish", "run_each", "run_in_worker"]
 
@@ -121,7 +125,7 @@ def _lost(outcome: RunOutcome) -> RunLostError:
 
 def run_in_worker(
     scenario: Scenario, controller: str, plant: str, run_timeout: float | None
-) -> Any:
+) -> CosimulationResult:
     """Co-simulate ``scenario`` in a supervised worker process; its result.
 
     Returns
@@ -175,7 +179,7 @@ def run_each(
     return outcomes, 0
 
 
-def finish(report: Any, report_dir: Path | None, skipped: str) -> Any:
+def finish(report: RegressionReport, report_dir: Path | None, skipped: str) -> RegressionReport:
     """Write ``report`` into ``report_dir`` (``None``: no reports); the report, with the
     reason if it could not be written (``output_error``).
 
