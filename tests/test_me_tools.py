@@ -111,7 +111,11 @@ def test_an_fmi3_me_only_plant_closes_the_loop_like_its_cs_twin(
     controller = native_fmus[("MTNController", controller_version)]
     me = _closed_loop(controller, plants[(3, "me")])
     cs = _closed_loop(controller, plants[(3, "both")])  # both: co-simulation unless asked
-    assert (me.plant_interface, me.loop, cs.plant_interface) == ("me", "python", "cs")
+    from mtn_fmu.cosim.native_me import unavailable_reason
+
+    # the native loop steps ME plants where SUNDIALS is installed, else the Python loop
+    expected_loop = "python" if unavailable_reason() else "native"
+    assert (me.plant_interface, me.loop, cs.plant_interface) == ("me", expected_loop, "cs")
     assert np.abs(me.data["x"] - cs.data["x"]).max() < 1e-8  # measured 6.4e-10
     assert np.abs(me.data["u"] - cs.data["u"]).max() < 1e-6  # measured 2.4e-8 (peak 2.2)
 

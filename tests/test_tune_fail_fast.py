@@ -42,6 +42,15 @@ def _cli(*args: str) -> tuple[int, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
+def _cli_fd(capfd: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    """:func:`_cli` through the file descriptors: tune's experiments run in a child process,
+    whose progress lines reach the descriptors, not this process's ``sys.stderr`` object."""
+    capfd.readouterr()
+    code = main(list(args))
+    out, err = capfd.readouterr()
+    return code, out, err
+
+
 # --------------------------------------------------------------------------------------
 # n = 1: the prefilter (pure maths)
 
@@ -200,7 +209,7 @@ def test_the_safe_output_range_is_reported_and_written(tuned_tank, tmp_path):
 # fail fast
 
 
-def test_a_move_the_input_range_cannot_hold_is_refused_at_once(tmp_path):
+def test_a_move_the_input_range_cannot_hold_is_refused_at_once(tmp_path, capfd):
     """The motor link with ``u`` in [-0.01, 0.01] V and a step of 0.5 rad (it ran 582 s and
     printed only ``checking at ...``): refused right after the step test, exit 1, saying
     what the range holds (the static gain 0.0877 rad/V: at most about 0.0009 rad) and what
@@ -209,7 +218,8 @@ def test_a_move_the_input_range_cannot_hold_is_refused_at_once(tmp_path):
 
     plant = build_example_plant("motor_link", tmp_path)
     start = time.perf_counter()
-    code, out, err = _cli(
+    code, out, err = _cli_fd(
+        capfd,
         "tune", "--plant", str(plant), "--feedback", "angle->y", "--drive", "u->voltage",
         "--u-min", "-0.01", "--u-max", "0.01", "--y-step", "0.5",
         "--output", str(tmp_path / "x.toml"),
@@ -225,9 +235,10 @@ def test_a_move_the_input_range_cannot_hold_is_refused_at_once(tmp_path):
     assert not (tmp_path / "x.toml").exists() and out == ""
 
 
-def test_max_time_bounds_the_run(tank, tmp_path):
+def test_max_time_bounds_the_run(tank, tmp_path, capfd):
     """``--max-time``: past it the run stops, exit 1, naming the stage it had reached."""
-    code, _, err = _cli(
+    code, _, err = _cli_fd(
+        capfd,
         "tune", "--plant", str(tank), "--feedback", "level->y", "--drive", "u->pump_flow",
         "--u-min", "0", "--u-max", "2", "--y-step", "0.2", "--max-time", "0.05",
         "--output", str(tmp_path / "x.toml"),
