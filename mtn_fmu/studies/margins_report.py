@@ -234,6 +234,7 @@ def _figure(rows: Sequence[MarginRow], targets: MarginTargets, title: str) -> Fi
             (("RMSE", "RMSE / nominal"), ("final_error", "final error"))
         ):
             ax = axes[i][j]
+            drawn = False  # a positive value on the axis: a log scale needs one
             for g, group in enumerate(GROUPS):
                 pts = [r for r in mine if r.case.group == group and not r.diverged]
                 values = np.array(
@@ -241,6 +242,7 @@ def _figure(rows: Sequence[MarginRow], targets: MarginTargets, title: str) -> Fi
                 ) / (base if key == "RMSE" else 1.0)
                 xs = g + np.linspace(-0.3, 0.3, len(pts)) if len(pts) > 1 else np.full(len(pts), g)
                 ok = np.array([r.passed for r in pts], dtype=bool)
+                drawn = drawn or bool(np.any(np.isfinite(values) & (values > 0)))
                 ax.scatter(xs[ok], values[ok], s=14, color=colours[group], marker="o", zorder=3)
                 ax.scatter(xs[~ok], values[~ok], s=30, color="tab:red", marker="x", zorder=4)
                 for bound in dict.fromkeys(
@@ -258,9 +260,21 @@ def _figure(rows: Sequence[MarginRow], targets: MarginTargets, title: str) -> Fi
                         color="red",
                         fontsize=7,
                     )
-            ax.set_yscale("log")
-            ax.margins(y=0.08)  # a target at the data's edge stays inside the frame
-            plain_log_ticks(ax)
+            if drawn:
+                ax.set_yscale("log")
+                ax.margins(y=0.08)  # a target at the data's edge stays inside the frame
+                plain_log_ticks(ax)
+            else:  # every run diverged or crashed: nothing to scale
+                ax.text(
+                    0.5,
+                    0.5,
+                    "no run with a finite result",
+                    ha="center",
+                    va="center",
+                    transform=ax.transAxes,
+                    color="red",
+                    fontsize=9,
+                )
             ax.set_xticks(range(len(GROUPS)), GROUPS, rotation=30, fontsize=7)
             ax.set_ylabel(label)
             ax.set_title(f"{scenario}" if i == 0 else "")
