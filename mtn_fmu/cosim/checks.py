@@ -11,9 +11,9 @@ import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 
+from mtn_fmu.cosim.archive import read_description
 from mtn_fmu.cosim.loader import (
     ExtractedFmu,
     FmuLoadError,
@@ -203,8 +203,8 @@ def hydraulic_design_warning(
     try:
         with zipfile.ZipFile(controller) as z:
             options = read_build_options(z.read("modelDescription.xml"))
-        ctrl = read_model_description(str(controller))
-        plant_md = read_model_description(str(plant))
+        ctrl = read_description(controller, validate=False)  # the checked archive reader
+        plant_md = read_description(plant, validate=False)
         interface = plant_md.coSimulation or plant_md.modelExchange
         if not options or interface is None:
             return None
